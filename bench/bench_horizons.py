@@ -8,7 +8,10 @@ Usage::
    real SRTM 3" tiles from ``../shared/dem`` (N46E008, S33W071, N44W072, N46E008 again),
    written as a GeoTIFF with 90 m square cells (EPSG:32632 georeferencing, so both tools
    use the same metric spacing and ``maxdistance`` is unambiguous).
-2. Times ``horizon_angles(K=16, D=20 km)`` (first-call JIT compile reported apart).
+2. Times ``horizon_angles(K=16, D=20 km)``: the JIT compile (once per install, reported
+   apart), the first full-size call of the process, and the median of 3 more calls (the
+   headline: the computation; the first call also pays the first touch of its 256 MB result,
+   which this VM backs lazily at ~2.7 ms/MB).
 3. When the ``grass`` command exists, runs ``r.horizon step=22.5 maxdistance=20000`` (16
    directions) on the same GeoTIFF in a temporary location, and prints the ratio.
 4. Per-timestep cost on N46E008.tif: Lambert multiply alone vs Lambert multiply with
@@ -70,18 +73,33 @@ def write_geotiff(z, path):
         ds.write(np.where(np.isfinite(z), z, -9999.0).astype(np.float32), 1)
 
 
-def time_geoillum(z):
+def time_geoillum(z, repeats=3):
+    """(JIT warm-up [s], first full-size call [s], median of ``repeats`` more calls [s], horizons).
+
+    The first full-size call in a process also pays for the memory it touches for the first
+    time (256 MB of result on 2000²: on this VM a never-touched page costs ~2.7 ms/MB); the
+    later calls measure the computation. ``time_geoillum.cpu_s`` is the CPU time of the
+    steady calls (median, both threads summed).
+    """
     from geoillum.terrain.shadows import horizon_angles
 
     t0 = time.perf_counter()
     horizon_angles(z[:64, :64], dx_m=CELL_M, dy_m=CELL_M, n_sectors=K, max_distance_m=D_M)
     jit = time.perf_counter() - t0
     t0 = time.perf_counter()
-    c0 = time.process_time()
     hz = horizon_angles(z, dx_m=CELL_M, dy_m=CELL_M, n_sectors=K, max_distance_m=D_M)
-    run = time.perf_counter() - t0
-    time_geoillum.cpu_s = time.process_time() - c0  # both threads together
-    return jit, run, hz
+    first = time.perf_counter() - t0
+    walls, cpus = [], []
+    for _ in range(repeats):
+        del hz
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        hz = horizon_angles(z, dx_m=CELL_M, dy_m=CELL_M, n_sectors=K, max_distance_m=D_M)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    time_geoillum.cpu_s = float(np.median(cpus))
+    time_geoillum.walls = walls
+    return jit, first, float(np.median(walls)), hz
 
 
 def time_grass(tif, workdir):
@@ -235,27 +253,45 @@ def main(argv=None):
     out = {"threads": numba.config.NUMBA_NUM_THREADS, "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         z = build_mosaic(args.size)
-        jit, run, _ = time_geoillum(z)
-        out.update(size=args.size, cells=int(z.size), jit_s=jit, geoillum_s=run)
         gsize = args.grass_size or args.size
-        if not args.no_grass and shutil.which("grass"):
+        side = not args.no_grass and shutil.which("grass")
+        if not side or gsize != args.size:
+            jit, first, steady, hz = time_geoillum(z)
+            out.update(size=args.size, cells=int(z.size), jit_s=jit, geoillum_first_s=first, geoillum_s=steady)
+            del hz
+        if side:
             zg = z if gsize == args.size else build_mosaic(gsize)
             tif = pathlib.Path(tmp) / "dem.tif"
             write_geotiff(zg, tif)
-            _, run_g_geo, hz = time_geoillum(zg)
+            jit, first, steady, hz = time_geoillum(zg)
+            out.setdefault("size", gsize)
+            out.setdefault("cells", int(zg.size))
+            out.setdefault("jit_s", jit)
+            out.setdefault("geoillum_first_s", first)
+            out.setdefault("geoillum_s", steady)
+            north = float(np.nanmean(hz[0]))
+            del hz
             grass_s, stats = time_grass(tif, tmp)
             out.update(grass_size=gsize, grass_cells=int(zg.size), grass_s=grass_s,
-                       geoillum_same_dem_s=run_g_geo, geoillum_same_dem_cpu_s=time_geoillum.cpu_s,
+                       geoillum_same_dem_first_s=first, geoillum_same_dem_s=steady,
+                       geoillum_same_dem_runs_s=time_geoillum.walls,
+                       geoillum_same_dem_cpu_s=time_geoillum.cpu_s,
                        grass_cpu_s=stats.get("cpu_s"), grass_hor090_mean_rad=float(stats.get("mean", "nan")),
-                       geoillum_north_mean_rad=float(np.nanmean(hz[0])))
+                       geoillum_north_mean_rad=north)
         out["per_timestep"] = per_timestep()
     print()
     print(f"| benchmark | cells | geoillum [s] | GRASS r.horizon [s] | ratio |")
     print(f"|---|---|---|---|---|")
-    print(f"| horizons K=16, D=20 km | {out['cells']:,} | {out['geoillum_s']:.2f} (JIT {out['jit_s']:.1f} s once) | | |")
+    print(f"| horizons K=16, D=20 km (median of 3 after a full-size first call) | {out['cells']:,} | "
+          f"{out['geoillum_s']:.2f} (JIT {out['jit_s']:.1f} s once) | | |")
     if "grass_s" in out:
-        print(f"| side by side, same GeoTIFF | {out['grass_cells']:,} | {out['geoillum_same_dem_s']:.2f} | "
-              f"{out['grass_s']:.1f} | {out['grass_s'] / out['geoillum_same_dem_s']:.0f}x |")
+        runs = ", ".join(f"{t:.2f}" for t in out["geoillum_same_dem_runs_s"])
+        print(f"| side by side, same GeoTIFF: median of 3 runs ({runs}) | {out['grass_cells']:,} | "
+              f"{out['geoillum_same_dem_s']:.2f} | {out['grass_s']:.1f} | "
+              f"{out['grass_s'] / out['geoillum_same_dem_s']:.0f}x |")
+        print(f"| same, first full-size call of the process (incl. first-touch of the result) | "
+              f"{out['grass_cells']:,} | {out['geoillum_same_dem_first_s']:.2f} | {out['grass_s']:.1f} | "
+              f"{out['grass_s'] / out['geoillum_same_dem_first_s']:.0f}x |")
         print(f"| same, CPU time (GRASS 1 thread; geoillum both threads summed) | {out['grass_cells']:,} | "
               f"{out['geoillum_same_dem_cpu_s']:.2f} | {out['grass_cpu_s']:.1f} | "
               f"{out['grass_cpu_s'] / out['geoillum_same_dem_cpu_s']:.0f}x |")

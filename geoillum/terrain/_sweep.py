@@ -1,0 +1,444 @@
+"""Far field of the horizon sweep (see :mod:`geoillum.terrain.horizons` for the method):
+lines along one azimuth, sampled once, swept with upper convex hulls.
+
+Numba kernels on plain arrays, no I/O. ``_atan`` (Cephes, within 1 ulp of libm) vectorises
+where ``math.atan`` does not.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius [m]
+NEG_HALF_PI = -0.5 * math.pi
+LINE_GROUP = 16  # neighbouring lines sampled together by the sweep (memory order)
+CHUNK = 16  # samples per run in the bounded direct scan of the sweep
+# work handed to the threads at a time (dynamic scheduling keeps both cores busy when
+# the work per item is uneven or a core is shared): line groups
+SWEEP_CHUNK = 2
+
+
+# --------------------------------------------------------------------------------------
+# arctangent that LLVM can vectorise (Cephes atan: rational approximation after range
+# reduction; within 1 ulp of libm's atan, exact at 0, +-pi/2 at +-inf, NaN passes)
+# --------------------------------------------------------------------------------------
+_T3P8 = 2.41421356237309504880  # tan(3 pi / 8)
+_MOREBITS = 6.123233995736765886130e-17
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _atan(x):
+    ax = abs(x)
+    big = ax > _T3P8
+    mid = ax > 0.66
+    xr = -1.0 / ax if big else ((ax - 1.0) / (ax + 1.0) if mid else ax)
+    y0 = 0.5 * math.pi if big else (0.25 * math.pi if mid else 0.0)
+    mb = _MOREBITS if big else (0.5 * _MOREBITS if mid else 0.0)
+    z = xr * xr
+    p = ((((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z
+          - 1.228866684490136173410e2) * z - 6.485021904942025371773e1)
+    q = (((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z
+          + 4.853903996359136964868e2) * z + 1.945506571482613964425e2)
+    r = y0 + (xr + (xr * z * p / q + mb))
+    return r if x > 0.0 else (-r if x < 0.0 else x)
+
+
+# --------------------------------------------------------------------------------------
+# hull helpers (points in (s, w) with s strictly increasing left to right)
+# --------------------------------------------------------------------------------------
+@njit(cache=True, inline="always", error_model="numpy")
+def _is_tangent(hs, hw, n, rev, so, wo, k):
+    """True when vertex k's outgoing edge does not rise above the line from the observer."""
+    if k >= n - 1:
+        return True
+    if rev:
+        a = n - 1 - k
+        b = a - 1
+    else:
+        a = k
+        b = k + 1
+    # edge(a->b) <= slope(o->a)  <=>  (wb-wa)(sa-so) <= (wa-wo)(sb-sa)
+    return (hw[b] - hw[a]) * (hs[a] - so) <= (hw[a] - wo) * (hs[b] - hs[a])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _tangent(hs, hw, n, rev, so, wo):
+    """Largest slope (w - wo)/(s - so) from (so, wo), left of all n hull vertices.
+
+    Vertex k (left to right) is hs[n-1-k] when ``rev`` else hs[k]. The predicate "edge k
+    does not rise above the observer's line to vertex k" is monotone along an upper hull;
+    galloping from the near end, then bisection, finds the first vertex where it holds
+    (hulls here are small and the tangent point near: ~2.5 tests per query on real DEMs).
+    """
+    lo = 0
+    step = 1
+    hi = 0
+    while not _is_tangent(hs, hw, n, rev, so, wo, hi):
+        lo = hi + 1
+        hi = hi + step
+        step *= 2
+        if hi >= n - 1:
+            hi = n - 1
+            break
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if _is_tangent(hs, hw, n, rev, so, wo, mid):
+            hi = mid
+        else:
+            lo = mid + 1
+    k = n - 1 - lo if rev else lo
+    return (hw[k] - wo) / (hs[k] - so)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l):
+    """Far-field tangent slope of every point of one line toward increasing index.
+
+    S, W, V : along-line distance [m], curvature-reduced elevation w [m], validity; B, nblk :
+    block index of each sample (blocks of length D) and their count. Fills ``best[ilo:ihi+1]``
+    with max (w_u - w_i)/(S_u - S_i) over valid u >= i + near + 1 within (S_i, S_i + D]
+    (-inf: none). ``hs``, ``hw``, ``cmax``, ``bmax_l``: work arrays.
+    """
+    n0 = S.shape[0]
+    best[ilo:ihi + 1] = -np.inf
+    # the highest valid sample of each block (bounds the tangent into the next block)
+    if nblk <= bmax_l.shape[0]:
+        bmax = bmax_l[:nblk]
+    else:
+        bmax = np.empty(nblk)
+    bmax[:] = -np.inf
+    cmax[:] = -np.inf
+    if finite_d:
+        for i in range(ilo, ihi + 1):
+            if V[i]:
+                if W[i] > bmax[B[i]]:
+                    bmax[B[i]] = W[i]
+                if W[i] > cmax[i // CHUNK]:
+                    cmax[i // CHUNK] = W[i]
+    # ---- far field: samples u >= i + near + 1 only (the near field is marched exactly
+    # from each cell centre by _combine), within (S_i, S_i + D]. Blocks of length D
+    # keyed on the observer i. Pass A: from u to the end of i's block, hull built
+    # backwards (stack, top = leftmost), tangent by galloping search.
+    top = 0
+    cur_blk = -1
+    for i in range(ihi, ilo - 1, -1):
+        u = i + near + 1
+        if u > ihi:
+            continue  # nothing valid ahead yet (the hull is still empty)
+        if finite_d:
+            blk = B[i]
+            if blk != cur_blk:
+                top = 0
+                cur_blk = blk
+            if B[u] != blk:
+                continue  # u already in the next block: pass B covers it
+        if V[u]:
+            su = S[u]
+            wu = W[u]
+            while top >= 2:
+                a = top - 1
+                b = top - 2
+                # drop a if it is not above the segment (u -> b)
+                if (hw[a] - wu) * (hs[b] - su) <= (hw[b] - wu) * (hs[a] - su):
+                    top -= 1
+                else:
+                    break
+            hs[top] = su
+            hw[top] = wu
+            top += 1
+        if top > 0 and V[i]:
+            best[i] = _tangent(hs, hw, top, True, S[i], W[i])
+    # ---- pass B: the next block's prefix up to S_i + D, hull built forwards (lazily,
+    # only as far as a query needs); where u lies past the next block's start (the
+    # last `near` observers of a block) the window is scanned directly. A query is
+    # skipped when the next block's highest sample cannot beat the pass-A tangent.
+    if finite_d:
+        top = 0
+        cur_blk = -1
+        p = 0
+        ps = 0
+        wnext = -np.inf
+        dlong = max_dist * (1.0 + 1e-9)
+        for i in range(ilo, ihi + 1):
+            u = i + near + 1
+            if u > ihi:
+                break
+            blk = B[i]
+            if blk != cur_blk:
+                top = 0
+                cur_blk = blk
+                lim0 = (blk + 1) * max_dist
+                if ps < i:
+                    ps = i
+                while ps < n0 and S[ps] < lim0:
+                    ps += 1
+                p = ps
+                wnext = bmax[blk + 1]
+            if not V[i] or ps > ihi:
+                continue
+            # upper bound of any tangent into the next block (its points are at least
+            # S[ps] - S[i] and at most D away)
+            num = wnext - W[i]
+            den = S[ps] - S[i] if num >= 0.0 else dlong
+            if den > 0.0 and num <= best[i] * den:  # num / den <= best, without the division
+                continue
+            lim = S[i] + max_dist
+            if u > ps:
+                # scanned directly, skipping runs of CHUNK samples whose highest sample
+                # cannot beat the best tangent so far
+                k = u
+                t = best[i]
+                si = S[i]
+                wi = W[i]
+                while k <= ihi and S[k] <= lim:
+                    kc = k // CHUNK
+                    cm = cmax[kc] - wi
+                    kend = (kc + 1) * CHUNK
+                    dk = S[k] - si
+                    if cm <= t * (dk if cm >= 0.0 else dlong):
+                        k = kend
+                        continue
+                    if kend > ihi + 1:
+                        kend = ihi + 1
+                    while k < kend and S[k] <= lim:
+                        if V[k]:
+                            dk = S[k] - si
+                            if W[k] - wi > t * dk:
+                                tk = (W[k] - wi) / dk
+                                if tk > t:
+                                    t = tk
+                        k += 1
+                if t > best[i]:
+                    best[i] = t
+                continue
+            while p <= ihi and S[p] <= lim:
+                if V[p]:
+                    sp_ = S[p]
+                    wp_ = W[p]
+                    while top >= 2:
+                        a = top - 1
+                        b = top - 2
+                        if (hw[a] - hw[b]) * (sp_ - hs[b]) <= (wp_ - hw[b]) * (hs[a] - hs[b]):
+                            top -= 1
+                        else:
+                            break
+                    hs[top] = sp_
+                    hw[top] = wp_
+                    top += 1
+                p += 1
+            if top > 0:
+                t = _tangent(hs, hw, top, False, S[i], W[i])
+                if t > best[i]:
+                    best[i] = t
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _line_sample(zc, i, x, n1):
+    """Elevation of frame row i at fractional column x: linear between the two cells, the
+    nearer valid one next to nodata, NaN outside the row or on nodata."""
+    if x < -1e-9 or x > n1 - 1 + 1e-9:
+        return np.nan
+    j0 = int(math.floor(x))
+    if j0 < 0:
+        j0 = 0
+    f = x - j0
+    if j0 >= n1 - 1:
+        j0 = n1 - 1
+        f = 0.0
+    za = np.float64(zc[i, j0])  # float32 frames: arithmetic in float64
+    if f > 0.0:
+        zb = np.float64(zc[i, j0 + 1])
+        if math.isfinite(za) and math.isfinite(zb):
+            return za + f * (zb - za)
+        return za if f < 0.5 else zb
+    return za
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _line_angles(best, S, V, s_off, cr, ia, ilo, ihi, ib, tmp, H):
+    """H[ia:ib+1] = the line points' horizon angles [rad]: atan(best + (S - s_off) / R) where
+    a tangent exists, NaN elsewhere (``cr`` = 1/R, or 0 without curvature)."""
+    for i in range(ilo, ihi + 1):
+        tmp[i] = _atan(best[i] + (S[i] - s_off) * cr)
+    for i in range(ia, ilo):
+        H[i] = np.nan
+    for i in range(ilo, ihi + 1):
+        H[i] = tmp[i] if V[i] and best[i] != -np.inf else np.nan
+    for i in range(ihi + 1, ib + 1):
+        H[i] = np.nan
+
+
+def _sweep_work(n0, cache=None):
+    """Per-thread work arrays of :func:`_sweep_range` for frames of ``n0`` steps (allocated
+    once, reused by every azimuth: fresh pages cost more than the arithmetic on them)."""
+    nt = numba.get_num_threads()
+    key = ("sweep_work", n0, nt)
+    if cache is not None and key in cache:
+        return cache[key]
+    g = LINE_GROUP
+    work = (np.empty((nt, g, n0)), np.empty((nt, g, n0)), np.empty((nt, g, n0), dtype=np.bool_),
+            np.empty((nt, g, n0), dtype=np.float32), np.empty((nt, 3, n0)), np.empty((nt, n0), dtype=np.int64),
+            np.empty((nt, n0 // CHUNK + 1)), np.empty((nt, n0 + 2)), np.empty((nt, n0, g)))
+    if cache is not None:
+        cache[key] = work
+    return work
+
+
+def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, cache=None):
+    """Sweep all lines of one azimuth in the canonical frame.
+
+    zc : (n0, n1) float64 — elevation, "ahead" (the look direction) = increasing axis 0.
+    c : (n0,) float64 — lateral position (axis-1 index) of line 0 at step i.
+    sp0 : (n1,) float64 — spacing along axis 0 as a function of the axis-1 index [m].
+    sp1 : (n0,) float64 — spacing along axis 1 as a function of the axis-0 index [m].
+    max_dist : float — search distance [m] (inf = unlimited).
+
+    buf : 1-D float32 work array reused between calls (grown as needed), or None.
+    cache : dict that keeps the per-thread work arrays between calls, or None.
+
+    Returns ``(F, lmin)``: F (n0, nlines) float32 — far-field horizon angle [rad] of line
+    ``lmin + l`` at step i (NaN where the line sample is invalid or sees no terrain).
+    """
+    n0, n1 = zc.shape
+    lmin = int(math.floor(-float(c.max()))) - 1
+    lmax = int(math.ceil(n1 - 1 - float(c.min()))) + 1
+    size = n0 * (lmax - lmin + 1)
+    if buf is not None and buf.size >= size:
+        F = buf[:size].reshape(n0, lmax - lmin + 1)
+    else:
+        F = np.empty((n0, lmax - lmin + 1), dtype=np.float32)
+    with numba.parallel_chunksize(SWEEP_CHUNK):  # dynamic: line groups differ in length
+        _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, near, _sweep_work(n0, cache))
+    return F, lmin
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, near, work):
+    n0, n1 = zc.shape
+    Sw, Ww, Vw, Hw, Rw, Bw, Cw, Mw, Zw = work
+    cr = inv_r if curvature else 0.0
+    half_inv_r = 0.5 * inv_r
+    finite_d = math.isfinite(max_dist)
+    nlines = lmax - lmin + 1
+    const_sp0 = True
+    for j in range(1, n1):
+        if sp0[j] != sp0[0]:
+            const_sp0 = False
+            break
+    s_common = np.zeros(n0)  # along-line distance, the same for every line when sp0 is constant
+    for i in range(1, n0):
+        lat = (c[i] - c[i - 1]) * 0.5 * (sp1[i] + sp1[i - 1])
+        s_common[i] = s_common[i - 1] + math.sqrt(sp0[0] * sp0[0] + lat * lat)
+    b_common = np.zeros(n0, dtype=np.int64)  # block index of s_common
+    if finite_d:
+        for i in range(n0):
+            b_common[i] = int(s_common[i] / max_dist)
+    nblk_common = b_common[n0 - 1] + 2
+    # lines are handled in groups of LINE_GROUP neighbours, sampled row by row (the
+    # grid is read in memory order), each then swept on its own
+    ngroups = (nlines + LINE_GROUP - 1) // LINE_GROUP
+    for gi in prange(ngroups):
+        l0g = gi * LINE_GROUP
+        ng = min(LINE_GROUP, nlines - l0g)
+        # ---- samples along the lines (linear interpolation across axis 1); the work arrays
+        # belong to this thread
+        tid = numba.get_thread_id()
+        Sg = Sw[tid]
+        Wg = Ww[tid]
+        Vg = Vw[tid]
+        Hg = Hw[tid]
+        sg = np.zeros(ng)
+        # per-line work arrays, shared by the lines of the group (reset per line)
+        best = Rw[tid, 0]
+        hs = Rw[tid, 1]
+        hw = Rw[tid, 2]
+        Bl = Bw[tid]
+        cmax = Cw[tid]
+        bmax_l = Mw[tid]
+        Zg = Zw[tid]  # (n0, LINE_GROUP): row i of the group's lines, contiguous (SIMD)
+        l0 = lmin + l0g
+        # rows where some line of the group crosses the grid (c is monotone: an interval);
+        # the lines are NaN elsewhere
+        ia = n0
+        ib = -1
+        for i in range(n0):
+            if (l0 + ng - 1) + c[i] >= -1e-9 and l0 + c[i] <= n1 - 1 + 1e-9:
+                if ia == n0:
+                    ia = i
+                ib = i
+        if not const_sp0:  # along-line distance, per line (spacing varies across the frame)
+            for i in range(n0):
+                for g in range(ng):
+                    if i > 0:
+                        xm = (l0 + g) + 0.5 * (c[i] + c[i - 1])
+                        if xm <= 0.0:
+                            a0 = sp0[0]
+                        elif xm >= n1 - 1:
+                            a0 = sp0[n1 - 1]
+                        else:
+                            jm = int(xm)
+                            fm = xm - jm
+                            a0 = sp0[jm] + fm * (sp0[jm + 1] - sp0[jm])
+                        lat = (c[i] - c[i - 1]) * 0.5 * (sp1[i] + sp1[i - 1])
+                        sg[g] = sg[g] + math.sqrt(a0 * a0 + lat * lat)
+                    Sg[g, i] = sg[g]
+        for i in range(ia, ib + 1):
+            ci = c[i]
+            zr = Zg[i]
+            if l0 + ci >= 0.0 and (l0 + ng - 1) + ci < n1 - 1:
+                # every line of the group between two cells of this row: branch-free
+                for g in range(ng):
+                    x = (l0 + g) + ci
+                    j0 = int(x)
+                    f = x - j0
+                    za = np.float64(zc[i, j0])  # float32 frames: arithmetic in float64
+                    zr[g] = za + f * (np.float64(zc[i, j0 + 1]) - za)
+                for g in range(ng):
+                    if not math.isfinite(zr[g]):  # next to nodata: the rule below
+                        zr[g] = _line_sample(zc, i, (l0 + g) + ci, n1)
+            else:
+                for g in range(ng):
+                    zr[g] = _line_sample(zc, i, (l0 + g) + ci, n1)
+        for g in range(ng):
+            S = s_common if const_sp0 else Sg[g]
+            W = Wg[g]
+            V = Vg[g]
+            nvalid = 0
+            ilo = n0
+            ihi = -1
+            for i in range(ia, ib + 1):
+                z = Zg[i, g]
+                ok = math.isfinite(z)
+                V[i] = ok
+                if ok:
+                    s = S[i]
+                    W[i] = z - s * s * half_inv_r if curvature else z
+                    nvalid += 1
+                    if ilo == n0:
+                        ilo = i
+                    ihi = i
+            if nvalid == 0:
+                for i in range(ia, ib + 1):
+                    Hg[g, i] = np.nan
+                continue
+            # ---- ahead = increasing index
+            if const_sp0:
+                B = b_common
+                nblk = nblk_common
+            else:
+                B = Bl
+                for i in range(n0):
+                    B[i] = int(S[i] / max_dist) if finite_d else 0
+                nblk = B[n0 - 1] + 2
+            _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
+            _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, hw, Hg[g])
+        for i in range(n0):
+            if ia <= i <= ib:
+                for g in range(ng):
+                    F[i, l0g + g] = Hg[g, i]
+            else:
+                for g in range(ng):
+                    F[i, l0g + g] = np.nan
