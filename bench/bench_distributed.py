@@ -1,19 +1,28 @@
 """Benchmark of issue 7: a 4-tile mosaic with shadows on dask.distributed, 1 vs 2 workers; worker memory.
 
     .venv/bin/python bench/bench_distributed.py            # speed-up table + memory table
-    .venv/bin/python bench/bench_distributed.py --quick    # smaller mosaic
+    .venv/bin/python bench/bench_distributed.py --quick    # smaller mosaic, fewer timesteps
+    .venv/bin/python bench/bench_distributed.py --no-memory --side 600 --times 8 --repeats 2
 
 The 4 tiles are cut from ../shared/dem/N46E008.tif into adjacent GeoTIFFs in a temp folder
-(a real mosaic: ``dem:`` lists the 4 files).  Every timing (best of 2) is a distributed run of the same
-config (a cluster of 1 and of 2 single-threaded worker processes), after a warm-up run so
-that numba's compile cache is hot; the in-process run is shown for reference.  Peak memory is
-``VmHWM`` (the peak resident set) of each worker process, on a fresh cluster per line.
+(a real mosaic: ``dem:`` lists the 4 files).  Each line of the speed table is the best of
+``--repeats`` runs of the same config; the 1-worker and 2-worker runs use the same config and
+run side by side: both clusters are started once (warmed up while they start: that start is
+the "cluster start" column, not part of the wall time) and their runs alternate.  Two output modes:
+``output.tiles`` (each worker writes its tiles, the client only plans and writes the
+manifest) and the single stack (the client assembles and writes every timestep).  The
+in-process run is shown for reference; the stage table of the tiled runs shows where the
+time goes (worker stages summed over tasks; ``client CPU`` is ``time.process_time`` of this
+process, the dask scheduler thread included).  Peak memory is ``VmHWM`` (the peak
+resident set) of each worker process, on a fresh cluster per line.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import resource
+import shutil
 import sys
 import tempfile
 import textwrap
@@ -47,7 +56,7 @@ def cut_tiles(folder: pathlib.Path, side: int, r0=0, c0=0):
     return paths
 
 
-def write_cfg(folder, tiles, n_times, out_name, *, sectors=32, max_km=20.0):
+def write_cfg(folder, tiles, n_times, out_name, *, sectors=32, max_km=20.0, tile_side=None):
     hours = np.linspace(4, 20, n_times)
     times = ", ".join(f"2026-06-21T{int(h):02d}:{int(round((h % 1) * 60)) % 60:02d}:00Z" for h in hours)
     p = folder / f"{out_name}.yaml"
@@ -58,8 +67,8 @@ def write_cfg(folder, tiles, n_times, out_name, *, sectors=32, max_km=20.0):
           preset: undeger2009
           terrain: {{shadows: true, sectors: {sectors}, max_distance_km: {max_km}}}
         output:
-          path: {folder / "out" / (out_name + ".exr")}
-        """))
+          path: {folder / ("out_" + out_name) / (out_name + ".exr")}
+        """) + (f"  tiles: {{side_cells: {tile_side}}}\n" if tile_side else ""))
     return p
 
 
@@ -80,6 +89,21 @@ def _import_engine():
     import geoillum.terrain.shadows  # noqa: F401
 
 
+def _cpu_s():
+    """CPU seconds of this worker process so far (user + system)."""
+    return time.process_time()
+
+
+def _busy_s():
+    """CPU seconds all processes of this machine have used (``/proc/stat``: user+nice+system+irq+softirq+steal)."""
+    try:
+        f = pathlib.Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    except OSError:
+        return float("nan")
+    v = [int(x) for x in f]
+    return (v[0] + v[1] + v[2] + v[5] + v[6] + (v[7] if len(v) > 7 else 0)) / os.sysconf("SC_CLK_TCK")
+
+
 def cluster(n, numba_threads=None):
     from distributed import Client
 
@@ -94,65 +118,111 @@ def close(client):
     cl.close()
 
 
-def run_once(cfg_path, client, chunk, batch):
-    import shutil
-
-    from geoillum import distributed
+def _clean(cfg_path):
     from geoillum.config import load_config
 
     cfg = load_config(cfg_path)
     shutil.rmtree(pathlib.Path(cfg.output.path).parent, ignore_errors=True)
-    t0 = time.perf_counter()
+    return cfg
+
+
+def run_once(cfg_path, client, chunk, batch):
+    """One distributed run from scratch.
+
+    Returns (wall [s], summary, client CPU [s], worker CPU [s] per worker, other load [cores]):
+    the last is the CPU time every other process of the machine used during the run, per
+    second of wall time (another job on a shared machine).
+    """
+    from geoillum import distributed
+
+    cfg = _clean(cfg_path)
+    w0 = client.run(_cpu_s)
+    b0, c0, t0 = _busy_s(), time.process_time(), time.perf_counter()
     s = distributed.run_distributed(cfg, scheduler=client, chunk=chunk, batch=batch, progress=False)
-    return time.perf_counter() - t0, s
+    wall, cpu, busy = time.perf_counter() - t0, time.process_time() - c0, _busy_s() - b0
+    w1 = client.run(_cpu_s)
+    wcpu = {k: w1[k] - w0[k] for k in w1}
+    return wall, s, cpu, wcpu, max(0.0, busy - cpu - sum(wcpu.values())) / wall
 
 
-def speedup(tmp, side, n_times, chunk, batch, numba_threads=None, repeats=2, max_km=20.0):
-    from geoillum import job, tiling
-    from geoillum.config import load_config
+def run_inprocess(cfg_path):
+    """(wall [s], other load [cores]) of an in-process run from scratch."""
+    from geoillum import job
 
-    tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS = chunk, 0  # 4 tiles = 4 chunks = 4 blocks
-    tiles = cut_tiles(tmp, side, 200, 200)
-    cfg = write_cfg(tmp, tiles, n_times, "speed", max_km=max_km)
-    rows = []
-    job.run_job(load_config(cfg), progress=False)  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        import shutil
+    cfg = _clean(cfg_path)
+    b0, c0, t0 = _busy_s(), time.process_time(), time.perf_counter()
+    job.run_job(cfg, progress=False)
+    wall = time.perf_counter() - t0
+    return wall, max(0.0, _busy_s() - b0 - (time.process_time() - c0)) / wall
 
-        shutil.rmtree(tmp / "out", ignore_errors=True)
-        t0 = time.perf_counter()
-        job.run_job(load_config(cfg), progress=False)
-        best = min(best, time.perf_counter() - t0)
-    rows.append(("in-process", best, None))
-    for n in (1, 2):
-        t0 = time.perf_counter()
-        client = cluster(n, numba_threads)
-        start = time.perf_counter() - t0
+
+def speedup(tmp, side, n_times, batch, *, repeats=2, max_km=5.0, sectors=32, thread_modes=(1, None)):
+    """The speed table: in-process, then 1 and 2 workers in both output modes, per thread mode."""
+    from geoillum import tiling
+
+    tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS = side, 0  # 4 tiles = 4 chunks = 4 horizon blocks
+    r0 = c0 = max(0, (1201 - 2 * side) // 2)
+    tiles = cut_tiles(tmp, side, r0, c0)
+    modes = {"tiles": write_cfg(tmp, tiles, n_times, "tiles", sectors=sectors, max_km=max_km, tile_side=side),
+             "one stack": write_cfg(tmp, tiles, n_times, "stack", sectors=sectors, max_km=max_km)}
+    cells = (2 * side) ** 2
+    rows = []  # (run, mode, thread mode, threads per worker, wall, start, other load)
+    for mode, cfg in modes.items():
+        wall, other = min(run_inprocess(cfg) for _ in range(repeats))
+        rows.append(("in-process", mode, "in", os.cpu_count(), wall, None, other))
+    profiles = {}
+    for threads in thread_modes:
+        # both clusters up at once (an idle worker costs nothing) and their runs interleaved,
+        # 1 worker then 2 workers, so that a busy spell of a shared machine hits both alike
+        clients, starts = {}, {}
         try:
-            run_once(cfg, client, chunk, batch)  # warm-up: numba cache, imports
-            wall = float("inf")
+            for n in (1, 2):
+                t0 = time.perf_counter()
+                clients[n] = cluster(n, threads)
+                starts[n] = time.perf_counter() - t0
+            best = {}
             for _ in range(repeats):  # best of: the machine is shared
-                w, s = run_once(cfg, client, chunk, batch)
-                wall = min(wall, w)
+                for mode, cfg in modes.items():
+                    for n in (1, 2):
+                        r = run_once(cfg, clients[n], side if mode == "one stack" else None, batch)
+                        if (n, mode) not in best or r[0] < best[(n, mode)][0]:
+                            best[(n, mode)] = r
         finally:
-            close(client)
-        rows.append((f"{n} worker{'s' if n > 1 else ''}", wall, start))
-        tasks, table = s.tasks, s.stages.table()
-    ny = nx = 2 * side
-    threads = f"{numba_threads} numba thread(s) per worker" if numba_threads else "cores // workers numba threads per worker"
-    print(f"\n### 4-tile mosaic {ny}×{nx} (4 GeoTIFFs of {side}², N46E008), shadows on (32 sectors, D = {max_km:g} km), "
-          f"{n_times} timesteps; chunk {chunk}² = horizon block, {batch} timesteps per task: "
-          f"{tasks['chunks']} chunks, {tasks['light_computed']} light tasks; {threads}\n")
-    print("| run | wall [s] | cluster start [s] | speed-up vs 1 worker | Mcell·timestep/s |")
+            for c in clients.values():
+                close(c)
+        for n in (1, 2):
+            for mode in modes:
+                b = best[(n, mode)]
+                rows.append((f"{n} worker{'s' if n > 1 else ''}", mode, threads,
+                             threads or max(1, (os.cpu_count() or 1) // n), b[0], starts[n], b[4]))
+            profiles[(threads, n)] = best[(n, "tiles")]
+    s = profiles[(thread_modes[0], 2)][1]
+    print(f"\n### 4-tile mosaic {2 * side}×{2 * side} (4 GeoTIFFs of {side}², N46E008), shadows on "
+          f"({sectors} sectors, D = {max_km:g} km), {n_times} timesteps; chunk = tile = horizon block = "
+          f"{side}², {batch} timesteps per task: {s.tasks['chunks']} chunks, {s.tasks['light_computed']} light "
+          f"tasks; {os.cpu_count()} cores\n")
+    print("| run | output | threads per worker | wall [s] | cluster start [s] | speed-up vs 1 worker | "
+          "Mcell·timestep/s | other load [cores] |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for name, mode, tmode, threads, wall, start, other in rows:
+        base = [w for nm, md, tm, _, w, _, _ in rows if nm == "1 worker" and md == mode and tm == tmode]
+        sp = "" if name == "in-process" or not base else f"{base[0] / wall:.2f}×"
+        print(f"| {name} | {mode} | {threads} | {wall:.2f} | {'' if start is None else f'{start:.1f}'} | "
+              f"{'**' + sp + '**' if sp and name == '2 workers' else sp} | {cells * n_times / wall / 1e6:.2f} | "
+              f"{other:.2f} |")
+    print("\n(other load: CPU time used by every other process of the machine during the run, per second; "
+          f"the machine has {os.cpu_count()} cores)")
+    print(f"\nWhere the time goes (output.tiles, {thread_modes[0]} thread per worker; CPU seconds from "
+          "time.process_time):\n")
+    print("| run | wall [s] | client CPU [s] | worker CPU [s] (each) | worker CPU / (workers × wall) |")
     print("|---|---:|---:|---:|---:|")
-    one = rows[1][1]
-    for name, wall, start in rows:
-        rate = ny * nx * n_times / wall / 1e6
-        print(f"| {name} | {wall:.1f} | {'' if start is None else f'{start:.1f}'} | "
-              f"{'' if start is None else f'{one / wall:.2f}×'} | {rate:.2f} |")
-    print("\nstage table of the 2-worker run (worker stages summed over tasks):\n")
-    print(table)
+    for n in (1, 2):
+        wall, _, cpu, wcpu, _ = profiles[(thread_modes[0], n)]
+        each = ", ".join(f"{v:.2f}" for v in sorted(wcpu.values()))
+        print(f"| {n} worker{'s' if n > 1 else ''} | {wall:.2f} | {cpu:.2f} | {each} | "
+              f"{sum(wcpu.values()) / (n * wall):.0%} |")
+    print("\nstage table of the 2-worker tiled run (worker stages summed over tasks):\n")
+    print(s.stages.table())
 
 
 def memory(tmp, cases):
@@ -161,13 +231,23 @@ def memory(tmp, cases):
     print("\n### Peak RSS per worker (2 workers, fresh cluster per line; VmHWM)\n")
     print("| mosaic | chunk | timesteps | tasks | worker peak RSS [MiB] | client peak RSS [MiB] |")
     print("|---|---:|---:|---:|---:|---:|")
-    client = cluster(2)
-    try:  # an idle worker after importing what a task imports: the floor of every line below
+    from distributed import Client
+
+    from geoillum.distributed import local_cluster
+
+    client = Client(local_cluster(2, warm=False))
+    try:  # an idle worker that only imported geoillum
         client.run(_import_engine)
+        cold = max(client.run(_peak_rss_mb).values())
+    finally:
+        close(client)
+    client = cluster(2)
+    try:  # an idle worker after its warm-up (kernels loaded, a tiny job run): the floor of every line below
         idle = max(client.run(_peak_rss_mb).values())
     finally:
         close(client)
-    print(f"| (idle worker, geoillum imported) | | | 0 | {idle:.0f} | |")
+    print(f"| (idle worker, geoillum imported, no warm-up) | | | 0 | {cold:.0f} | |")
+    print(f"| (idle worker, warmed up) | | | 0 | {idle:.0f} | |")
     for side, chunk, n_times in cases:
         tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS = chunk, 0  # chunk = block
         sub = tmp / f"mem_{side}_{chunk}_{n_times}"
@@ -176,7 +256,7 @@ def memory(tmp, cases):
         cfg = write_cfg(sub, tiles, n_times, "mem", sectors=16, max_km=3.0)
         client = cluster(2)
         try:
-            _, s = run_once(cfg, client, chunk, 2)
+            s = run_once(cfg, client, chunk, 2)[1]
             peaks = client.run(_peak_rss_mb)
         finally:
             close(client)
@@ -186,10 +266,17 @@ def memory(tmp, cases):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="4 tiles of 200², 4 timesteps, 1 repeat, no memory table")
     ap.add_argument("--no-memory", action="store_true")
     ap.add_argument("--no-speed", action="store_true")
-    ap.add_argument("--max-km", type=float, default=5.0, help="horizon search distance D [km] (scene default 20; 5 keeps the run short)")
+    ap.add_argument("--side", type=int, default=600, help="tile side [cells] (the mosaic is 2 side × 2 side)")
+    ap.add_argument("--times", type=int, default=8, help="timesteps")
+    ap.add_argument("--batch", type=int, default=2, help="timesteps per light task")
+    ap.add_argument("--repeats", type=int, default=2, help="best of this many runs per line")
+    ap.add_argument("--max-km", type=float, default=5.0,
+                    help="horizon search distance D [km] (scene default 20; 5 keeps the run short)")
+    ap.add_argument("--both-thread-modes", action="store_true",
+                    help="also run with cores ÷ workers numba threads per worker (local:N's default)")
     a = ap.parse_args()
     if not SRC.exists():
         print(f"skipped: {SRC} is absent")
@@ -198,13 +285,12 @@ def main():
         tmp = pathlib.Path(d)
         if not a.no_speed:
             (tmp / "speed").mkdir()
-            (tmp / "speed2").mkdir()
             if a.quick:
-                speedup(tmp / "speed", 200, 4, 200, 2, max_km=a.max_km)
+                speedup(tmp / "speed", 200, 4, 2, repeats=1, max_km=a.max_km)
             else:
-                speedup(tmp / "speed", 300, 8, 300, 2, numba_threads=1, max_km=a.max_km)
-                speedup(tmp / "speed2", 300, 8, 300, 2, max_km=a.max_km)
-        if not a.no_memory:
+                speedup(tmp / "speed", a.side, a.times, a.batch, repeats=a.repeats, max_km=a.max_km,
+                        thread_modes=(1, None) if a.both_thread_modes else (1,))
+        if not (a.no_memory or a.quick):
             (tmp / "memory").mkdir()
             memory(tmp / "memory", [(256, 128, 4), (256, 256, 4), (512, 128, 4), (256, 128, 16),
                                     (512, 256, 4), (512, 512, 4)])

@@ -41,6 +41,7 @@ from .scene import Scene, scene_from_model
 from .timescale import jd_to_iso, parse_instant
 
 __all__ = ["load_config", "validate_mapping", "RunConfig", "OutputConfig", "PreviewsConfig", "SummaryConfig",
+           "TilesConfig",
            "ConfigModel", "json_schema", "write_schema", "describe", "SCHEMA_PATH", "OUTPUT_LAYERS"]
 
 SCHEMA_PATH = pathlib.Path(__file__).with_name("schema") / "geoillum-config.schema.json"
@@ -74,6 +75,12 @@ class SummaryConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class TilesConfig:
+    enabled: bool = False
+    side_cells: int | None = None  #: None: the horizon block side of the run
+
+
+@dataclasses.dataclass(frozen=True)
 class OutputConfig:
     path: pathlib.Path  #: the EXR stack (absolute)
     layout: str  #: "multipart" | "per-timestep" (geoillum.io.exr.LAYOUTS)
@@ -86,6 +93,7 @@ class OutputConfig:
     previews: PreviewsConfig
     summary: SummaryConfig
     overwrite: bool
+    tiles: TilesConfig = TilesConfig()  #: one stack per tile (<stem>_tiles/) instead of one stack
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -203,12 +211,15 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
     sm = o.summary
     summary = SummaryConfig(enabled=sm) if isinstance(sm, bool) else SummaryConfig(
         enabled=sm.enabled, thresholds_lux=tuple(sm.thresholds_lux))
+    tl = o.tiles
+    tiles = TilesConfig(enabled=tl) if isinstance(tl, bool) else TilesConfig(enabled=tl.enabled,
+                                                                              side_cells=tl.side_cells)
     output = OutputConfig(
         path=exr, layout=_LAYOUT_ALIASES.get(o.layout, o.layout), pixel_type=o.pixel_type,
         compression=o.compression, layers=_layers(o, scene),
         netcdf=_side_path(o.netcdf, exr, ".nc", base), zarr=_side_path(o.zarr, exr, ".zarr", base),
         geotiff=_side_path(o.geotiff, exr, "_geotiff", base), previews=previews, summary=summary,
-        overwrite=o.overwrite)
+        overwrite=o.overwrite, tiles=tiles)
     times = model.times if isinstance(model.times, list) else model.times.model_dump(exclude_none=True)
     return RunConfig(config_path=config_path, dem=dem, dem_crs=src.crs if src else None,
                      bbox=tuple(src.bbox) if src and src.bbox else None, times=times, scene=scene,
@@ -301,6 +312,9 @@ def describe(config: RunConfig, *, center_lat_deg: float | None = None, center_l
     lines.append(f"output: {o.path} ({o.layout}, {o.pixel_type}, {o.compression}"
                  f"{', overwrite' if o.overwrite else ', resume'})")
     lines.append(f"  layers: {', '.join(o.layers)}")
+    if o.tiles.enabled:
+        side = f"{o.tiles.side_cells}² cells" if o.tiles.side_cells else "one per horizon block"
+        lines.append(f"  tiles: one stack per tile ({side}) in {o.path.with_name(o.path.stem + '_tiles')}/")
     for key in ("netcdf", "zarr", "geotiff"):
         if getattr(o, key) is not None:
             lines.append(f"  {key}: {getattr(o, key)}")

@@ -20,7 +20,8 @@ from .config_times import Instant, TimesSpec, _tagged
 from .io.exr import COMPRESSIONS, LAYOUTS, PIXEL_TYPES
 from .scene import SceneModel, scene_from_model
 
-__all__ = ["ConfigModel", "OutputModel", "PreviewsModel", "SummaryModel", "DemSource", "OUTPUT_LAYERS"]
+__all__ = ["ConfigModel", "OutputModel", "PreviewsModel", "SummaryModel", "TilesModel", "DemSource", "OUTPUT_LAYERS",
+           "TILE_MIN_CELLS"]
 
 _FORBID = ConfigDict(extra="forbid")
 
@@ -130,6 +131,20 @@ class SummaryModel(pydantic.BaseModel):
     thresholds_lux: Annotated[list[_finite(gt=0)], Field(min_length=1)] = [0.001, 0.01, 0.1]
 
 
+#: the smallest tile side of ``output.tiles.side_cells`` [cells]
+TILE_MIN_CELLS = 16
+
+
+class TilesModel(pydantic.BaseModel):
+    """One EXR stack per tile of the grid, each with its own georeferencing (scale-out, issue 7)."""
+
+    model_config = _FORBID
+    enabled: StrictBool = True
+    side_cells: Optional[Annotated[int, Field(ge=TILE_MIN_CELLS, strict=True)]] = Field(
+        None, description="tile side [cells] on a lattice anchored at the grid's first cell; default: the "
+                          "horizon block side (one tile per block, at least 512)")
+
+
 BoolOrPath = _tagged({"~bool": StrictBool, "~str": str},
                      lambda v: "~bool" if isinstance(v, bool) else "~str" if isinstance(v, str) else None,
                      "must be true, false or a path")
@@ -155,6 +170,10 @@ class OutputModel(pydantic.BaseModel):
                       "must be true, false or a mapping {enabled, times, vertical_exaggeration, contact_sheet}") = False
     summary: _tagged({"~bool": StrictBool, "~map": SummaryModel}, _pick_bool_map,
                      "must be true, false or a mapping {enabled, thresholds_lux}") = False
+    tiles: _tagged({"~bool": StrictBool, "~map": TilesModel}, _pick_bool_map,
+                   "must be true, false or a mapping {enabled, side_cells}",
+                   description="true: one multipart EXR per tile in <stem>_tiles/ plus manifest.json, "
+                               "instead of one stack") = False
     overwrite: StrictBool = Field(False, description="false: keep finished outputs and resume the run")
 
     @field_validator("path")
@@ -306,6 +325,7 @@ def _output_problems(v: OutputModel, base: pathlib.Path, scene_model, check: boo
             why = _unwritable(side if key == "geotiff" else side.parent)
             if why:
                 problems.append((("output", key), why))
+    problems += _tiles_problems(v)
     if scene_model is not None and v.layers is not None:
         scene = scene_from_model(scene_model)
         for i, name in enumerate(v.layers):
@@ -314,4 +334,24 @@ def _output_problems(v: OutputModel, base: pathlib.Path, scene_model, check: boo
                 problems.append((("output", "layers", str(i)),
                                  f"layer {name!r} needs {' and '.join(k + ': true' for k in off)} in the scene; "
                                  f"turn it on or drop the layer"))
+    return problems
+
+
+def _tiles_problems(v: OutputModel) -> list[tuple[tuple, str]]:
+    """What ``output.tiles`` cannot be combined with (every export that needs the whole grid)."""
+    on = v.tiles if isinstance(v.tiles, bool) else v.tiles.enabled
+    if not on:
+        return []
+    problems = []
+    if _LAYOUT_ALIASES.get(v.layout, v.layout) != "multipart":
+        problems.append((("output", "layout"), f"{v.layout!r} is not available with output.tiles (each tile is "
+                                               "one multipart EXR); use multipart or turn output.tiles off"))
+    whole = [k for k in ("netcdf", "zarr", "geotiff") if getattr(v, k) is not False]
+    pv = v.previews if isinstance(v.previews, bool) else v.previews.enabled
+    if pv:
+        whole.append("previews")
+    for k in whole:
+        problems.append((("output", k), "is not available with output.tiles (it needs the whole grid in one "
+                                        "process): remove it or turn output.tiles off; to export tiles, mosaic "
+                                        "them afterwards with geoillum.io.tiles.open_mosaic"))
     return problems

@@ -38,6 +38,7 @@ class RunSummary:
     skipped: list = field(default_factory=list)  #: (time, stage, reason)
     wall_s: float = 0.0
     up_to_date: bool = False  #: the output already holds this run (same fingerprint and times)
+    tiles: dict | None = None  #: with output.tiles: {"tiles": count, "reused": finished before, "folder"}
 
     def text(self) -> str:
         if self.up_to_date:
@@ -48,6 +49,9 @@ class RunSummary:
         if self.skipped:
             lines.append("skipped stages:")
             lines += [f"  {t}  {s}: {r}" for t, s, r in self.skipped]
+        if self.tiles:
+            lines.append(f"tiles: {self.tiles['tiles']} ({self.tiles['reused']} finished before) in "
+                         f"{self.tiles['folder']}")
         lines.append("time per stage:")
         lines.append(self.stages.table())
         lines.append("outputs:")
@@ -197,66 +201,150 @@ def plan_run(cfg, dem, geom, stages: Stages):
     return plan, eph, jd
 
 
-def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, backend=None) -> RunSummary:
-    """Run a loaded config (:func:`geoillum.config.load_config`).
+@dataclass
+class JobStart:
+    """What every run works out before any cell is lit (in-process and distributed alike)."""
 
-    ``backend`` computes the terrain and the timesteps' channels (default: in this process);
-    :func:`geoillum.distributed.run_distributed` passes one that runs them on dask.distributed.
-    """
-    from .io.exr import ExrStackWriter, Georef, NightSummary, part_name_for_time
+    dem: object
+    geom: object
+    plan: RunPlan
+    eph: object
+    jd: np.ndarray
+    georef: object = None
+    fp: str = ""
+    out_path: pathlib.Path | None = None
+    common: dict = field(default_factory=dict)  #: attributes of every part: scene, version, fingerprint
+    k_norm: object = 1.0
+    tiles: object = None  #: the :class:`~geoillum.io.tiles.TileSet` with ``output.tiles``, else None
+
+    @property
+    def cache(self) -> pathlib.Path:
+        """The run cache folder ``.<output>.<fingerprint>.parts`` beside the output."""
+        return self.out_path.with_name(f".{self.out_path.name}.{self.fp}.parts")
+
+
+def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
+    """Read the DEM, its geometry, the times, the ephemeris and the plan; then (unless
+    ``dry_run``) the fingerprint, the output folder, the common attributes and the tiles."""
+    from .io.exr import Georef
     from .terrain import cell_geometry
 
-    stream = stream or sys.stderr
-    t0 = time.perf_counter()
-    stages = Stages()
     scene = cfg.scene
     with stages("terrain.read"):
         dem = load_dem(cfg.dem, crs=cfg.dem_crs, bbox=cfg.bbox)
     with stages("terrain.geometry"):
         geom = cell_geometry(dem)
     plan, eph, jd = plan_run(cfg, dem, geom, stages)
+    js = JobStart(dem=dem, geom=geom, plan=plan, eph=eph, jd=jd)
+    if dry_run:
+        return js
+    out = cfg.output
+    js.k_norm = _albedo(scene, dem)
+    js.georef = Georef.from_dem(dem)
+    js.fp = fingerprint(cfg, scene, dem)
+    js.out_path = pathlib.Path(out.path)
+    try:
+        js.out_path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from .errors import OutputError
+
+        raise OutputError(f"output.path: cannot create the folder {str(js.out_path.parent)!r}: {exc.strerror}; "
+                          "choose a writable location") from None
+    js.common = {"geoillum:scene": scene.to_json(), "geoillum:version": __version__, "geoillum:fingerprint": js.fp}
+    if out.tiles.enabled:
+        js.tiles = tile_set(cfg, js)
+    return js
+
+
+def horizon_block(scene: Scene, geom, ny: int) -> int:
+    """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.tiling`)."""
+    from . import tiling
+
+    dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
+    dy_mean = float(np.mean(np.asarray(geom["dy_m"].values, dtype=np.float64)))
+    return tiling.horizon_block_cells(tiling.horizon_halo_cells(
+        scene["terrain.max_distance_km"] * 1000.0, dx_rows_m=dx_rows, dy_m=dy_mean))
+
+
+def tile_set(cfg, js: JobStart):
+    """The :class:`~geoillum.io.tiles.TileSet` of a run with ``output.tiles`` (lattice, parts, weights)."""
+    from .io.exr import SUMMARY_PART, TERRAIN_PART, part_name_for_time
+    from .io.tiles import TileSet, tiles_folder
+
+    out, plan = cfg.output, js.plan
+    side = out.tiles.side_cells or horizon_block(cfg.scene, js.geom, js.georef.height)
+    stamps = tuple(part_name_for_time(jd_to_iso(tp.jd)) for tp in plan.timesteps)
+    night = bool(out.summary.enabled and plan.timesteps)
+    hours = durations_h(js.jd)
+    return TileSet(folder=str(tiles_folder(js.out_path)), georef=js.georef, side=int(side),
+                   parts=(TERRAIN_PART,) + stamps + ((SUMMARY_PART,) if night else ()),
+                   jd=tuple(float(tp.jd) for tp in plan.timesteps),
+                   hours=tuple(float(hours[tp.index]) for tp in plan.timesteps),
+                   thresholds_lux=tuple(out.summary.thresholds_lux) if night else None, fingerprint=js.fp,
+                   attributes=dict(js.common), pixel_type=out.pixel_type, compression=out.compression,
+                   layers=tuple(_layers(out, plan)))
+
+
+def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, backend=None) -> RunSummary:
+    """Run a loaded config (:func:`geoillum.config.load_config`).
+
+    ``backend`` computes the terrain and the timesteps' channels (default: in this process);
+    :func:`geoillum.distributed.run_distributed` passes one that runs them on dask.distributed.
+    With ``output.tiles`` the whole grid is computed here as always and each part is cut
+    into the tiles (:class:`geoillum.io.tiles.TiledStackWriter`); a distributed tiled run
+    does not come here (:mod:`geoillum.distributed.tiles`: the workers write the tiles).
+    """
+    from .io.exr import ExrStackWriter, NightSummary, part_name_for_time
+    from .io.tiles import TiledStackWriter
+
+    stream = stream or sys.stderr
+    t0 = time.perf_counter()
+    stages = Stages()
+    scene = cfg.scene
+    js = start_job(cfg, stages, dry_run=dry_run)
+    dem, geom, plan, eph, jd = js.dem, js.geom, js.plan, js.eph, js.jd
     summary = RunSummary(plan=plan, stages=stages)
     if dry_run:
         summary.wall_s = time.perf_counter() - t0
         return summary
     out = cfg.output
-    k_norm = _albedo(scene, dem)
-    georef = Georef.from_dem(dem)
-    fp = fingerprint(cfg, scene, dem)
-    out_path = pathlib.Path(out.path)
-    try:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        from .errors import OutputError
-
-        raise OutputError(f"output.path: cannot create the folder {str(out_path.parent)!r}: {exc.strerror}; "
-                          "choose a writable location") from None
-    common = {"geoillum:scene": scene.to_json(), "geoillum:version": __version__, "geoillum:fingerprint": fp}
-    if not out.overwrite and _up_to_date(out_path, out, fp, plan):
+    k_norm, georef, fp, out_path, common, tiles = js.k_norm, js.georef, js.fp, js.out_path, js.common, js.tiles
+    if tiles is not None and backend is not None:
+        raise InputError("output.tiles: a backend run writes no tiles; use geoillum.distributed.run_distributed")
+    if not out.overwrite and (tiles.up_to_date() if tiles is not None else _up_to_date(out_path, out, fp, plan)):
         summary.up_to_date = True
-        summary.outputs.append(str(out_path))
+        summary.outputs.append(str(out_path if tiles is None else tiles.manifest_path))
         summary.wall_s = time.perf_counter() - t0
         return summary
-    cache = out_path.with_name(f".{out_path.name}.{fp}.parts")
+    cache = js.cache
     if backend is None:
         terrain = prepare_terrain(dem, scene, stages, geometry=geom, k_norm=k_norm)
     else:
         terrain = backend.prepare(cfg, dem, geom, plan, eph, stages, k_norm=k_norm, cache=cache, summary=summary)
     layers = _layers(out, plan)
     c = extinction_coefficient(scene)
-    night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled else None
+    # with tiles the night summary is each tile's own, made when the tile is finished
+    night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None
     hours = durations_h(jd)
     gis = GisExports(cfg, georef, terrain, common)
     previews = Previews(cfg, terrain, dem, plan) if out.previews.enabled else None
-    writer = ExrStackWriter(out_path, georef=georef, layout=out.layout.replace("_", "-"), pixel_type=out.pixel_type,
-                            compression=out.compression, attributes=common, cache_dir=cache)
+    if tiles is not None and (gis.active or previews is not None):
+        raise InputError("output.tiles: NetCDF, Zarr, GeoTIFF exports and previews need the whole grid; "
+                         "turn them off or turn output.tiles off")
+    if tiles is not None:
+        writer = TiledStackWriter(tiles, overwrite=out.overwrite)
+    else:
+        writer = ExrStackWriter(out_path, georef=georef, layout=out.layout.replace("_", "-"),
+                                pixel_type=out.pixel_type, compression=out.compression, attributes=common,
+                                cache_dir=cache)
     try:
         if not writer.has_part("terrain"):
             tchan = {"elevation": terrain.elevation_m, "slope_deg": terrain.slope_deg, "aspect_deg": terrain.aspect_deg}
             if terrain.sky_view is not None and "sky_view" in layers:
                 tchan["sky_view"] = terrain.sky_view
             with stages("write"):
-                writer.pixel_type = pixel_types(out.pixel_type, tchan)
+                if tiles is None:  # tiles fit the pixel type per tile
+                    writer.pixel_type = pixel_types(out.pixel_type, tchan)
                 writer.add_terrain(tchan)
         if backend is not None:
             backend.submit([tp for tp in plan.timesteps if not writer.has_part(part_name_for_time(jd_to_iso(tp.jd)))])
@@ -279,7 +367,8 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
                 channels = _complete(channels, plan, tp, skipped, terrain.shape, layers)
                 attrs = _part_attrs(tp, list(tp.skipped) + list(skipped))
                 with stages("write"):
-                    writer.pixel_type = pixel_types(out.pixel_type, channels)
+                    if tiles is None:
+                        writer.pixel_type = pixel_types(out.pixel_type, channels)
                     writer.add_timestep(name, channels, attrs)
                 summary.computed.append(tp.time_utc)
             if night is not None:
@@ -299,8 +388,15 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
         gis.abort()  # finished timestep parts stay in the cache: a rerun resumes from them
         raise
     with stages("write.assemble"):
-        writer.close()
-    summary.outputs.append(str(out_path) if out.layout == "multipart" else str(out_path.parent))
+        if tiles is not None:
+            writer.close(version=__version__, stack_path=out_path)
+            summary.tiles = {"tiles": len(writer.all), "reused": writer.reused, "folder": tiles.folder}
+        else:
+            writer.close()
+    if tiles is not None:
+        summary.outputs.append(str(tiles.manifest_path))
+    else:
+        summary.outputs.append(str(out_path) if out.layout == "multipart" else str(out_path.parent))
     summary.outputs += gis.close()
     if previews is not None:
         with stages("previews"):

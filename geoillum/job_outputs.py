@@ -17,14 +17,7 @@ def read_back(path):
     return {k: np.asarray(ds[k].values[0]) for k in ds.data_vars if "time" in ds[k].dims}
 
 
-HALF_MAX = 65504.0  #: the largest finite half-float
-
-
-def pixel_types(pixel_type, channels):
-    """``half`` stores a channel as half only where it fits; daylight lux (> 65504) stays float."""
-    if pixel_type != "half":
-        return pixel_type
-    return {k: ("float" if np.nanmax(np.abs(v), initial=0.0) > HALF_MAX else "half") for k, v in channels.items()}
+from .io.exr import HALF_MAX, fit_pixel_types as pixel_types  # noqa: E402,F401  (the writers' own rule)
 
 
 class GisExports:

@@ -202,7 +202,7 @@ def test_failed_tasks_are_reported_by_name(tmp_path, crop_tif, client, monkeypat
     def broken(*a, **k):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(distributed, "_light_task", broken)  # pickled by reference: shipped as is
+    monkeypatch.setattr(distributed.tasks, "light_task", broken)  # pickled by reference: shipped as is
     with pytest.raises(geoillum.errors.GeoillumError, match=r"light task of chunk r0000c0000.*run the same command"):
         distributed.run_distributed(cfg, scheduler=client, chunk=32, batch=3, retries=1, progress=False)
 

@@ -193,6 +193,42 @@ def test_per_timestep_layout_matches_multipart(tmp_path, georef, stack_inputs, m
     assert f.header()["gdal:geoTransform"].dtype == np.float64
 
 
+def test_assembly_copies_compressed_chunks_and_equals_reencoding(tmp_path, georef, stack_inputs, monkeypatch):
+    """The raw multi-part assembly (no decode) against OpenImageIO's re-encoding, read by OpenEXR."""
+    (tmp_path / "parts").mkdir()
+    w, _ = _write_stack(tmp_path / "parts" / "alps.exr", georef, stack_inputs, layout="per-timestep")
+    parts = [w._parts[n] for n in w.ordered_parts()]
+    raw = exr.assemble_multipart(tmp_path / "raw.exr", parts)
+    assert exr.assemble_raw(tmp_path / "direct.exr", parts, w.ordered_parts())  # these parts go the raw way
+    assert (tmp_path / "direct.exr").read_bytes() == raw.read_bytes()
+    assert raw.read_bytes()[8:].count(b"geoillum-double-placeholder") == 0
+    chunks = {p.name: p.read_bytes() for p in parts}  # every compressed chunk appears verbatim
+    body = raw.read_bytes()
+    for name, blob in chunks.items():
+        tail = blob[-64:]  # the end of the last chunk of each part file
+        assert tail in body, name
+    calls = []
+    monkeypatch.setattr(exr, "assemble_raw", lambda *a: calls.append(a) or False)  # force the OIIO path
+    oiio_path = exr.assemble_multipart(tmp_path / "oiio.exr", parts)
+    assert len(calls) == 1
+    a, b = OpenEXR.File(str(raw)), OpenEXR.File(str(oiio_path))
+    assert [p.name() for p in a.parts] == [p.name() for p in b.parts] == w.ordered_parts()
+    for pa, pb in zip(a.parts, b.parts):
+        ha, hb = pa.header, pb.header
+        assert ha["type"] == hb["type"] and ha["chunkCount"] == hb["chunkCount"]
+        assert np.array_equal(ha["gdal:geoTransform"], hb["gdal:geoTransform"])
+        assert ha["gdal:geoTransform"].dtype == np.float64
+        for k in ha:
+            if k.startswith("geoillum:"):
+                assert ha[k] == hb[k], k
+        assert sorted(pa.channels) == sorted(pb.channels)
+        for c in pa.channels:
+            np.testing.assert_array_equal(pa.channels[c].pixels, pb.channels[c].pixels)
+    ra, rb = open_stack(raw), open_stack(oiio_path)
+    for name in ra.data_vars:
+        np.testing.assert_array_equal(ra[name].values, rb[name].values)
+
+
 def test_half_vs_float_size_and_error(tmp_path, georef):
     rng = np.random.default_rng(7)
     big = Georef(georef.crs_wkt, GT, 300, 200)

@@ -24,3 +24,15 @@ def test_undeger2009_preset_turns_every_beyond_paper_option_off():
     for key, opt in OPTIONS.items():
         if not opt.paper:
             assert opt.default in (False, "none"), f"{key} is beyond the paper but on by default"
+
+
+def test_readme_scale_out_section_is_docs_scale_out():
+    """docs/scale-out.md is the README's "Scale-out" section (less its leading comment)."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    start = text.index("## Scale-out\n")
+    end = text.index("\n## ", start + 1)
+    doc = re.sub(r"\A<!--.*?-->\s*", "", (ROOT / "docs" / "scale-out.md").read_text(), flags=re.S)
+    assert text[start + len("## Scale-out\n"):end].strip() == doc.strip(), \
+        "README 'Scale-out' differs from docs/scale-out.md: paste the doc into the README section"

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from .atomic import atomic_path, check_writable_folder
-from .exr_header import _Attr, _patch_doubles, _read_header_attrs, _set_attributes, read_exr_headers
+from .exr_header import _Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, read_exr_headers
 from .georef import Georef
 from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time,
                          time_from_part_name)
@@ -61,6 +61,7 @@ __all__ = [
     "NightSummary",
     "write_part_file",
     "assemble_multipart",
+    "fit_pixel_types",
     "open_stack",
     "read_exr_headers",
     "part_name_for_time",
@@ -134,6 +135,16 @@ def _check_half_range(part, names, pixels, pixel_type):
                 f"channel {ch!r} of part {part!r} reaches {float(big.max())!r}, beyond the half-float maximum "
                 f"{HALF_MAX}: write it as float (pixel_type='float' or pixel_type={{{ch!r}: 'float', ...}})"
             )
+
+
+def fit_pixel_types(pixel_type, channels: Mapping[str, np.ndarray]):
+    """``half`` stores a channel as half only where it fits; daylight lux (> 65504) stays float.
+
+    Returns ``pixel_type`` itself unless it is ``"half"``, else ``{channel: "half" | "float"}``.
+    """
+    if pixel_type != "half":
+        return pixel_type
+    return {k: ("float" if np.nanmax(np.abs(v), initial=0.0) > HALF_MAX else "half") for k, v in channels.items()}
 
 
 def _pixels(channels, names) -> np.ndarray:
@@ -215,18 +226,37 @@ def _attrs_for_rewrite(header: Mapping[str, _Attr]) -> dict[str, object]:
 _COMPRESSION_CODES = {0: "none", 1: "rle", 2: "zips", 3: "zip", 4: "piz", 5: "pxr24", 6: "b44", 7: "b44a", 8: "dwaa", 9: "dwab"}
 
 
+class _NotRaw(Exception):
+    """A part is not a single-part scanline EXR: assemble by re-encoding instead."""
+
+
 def assemble_multipart(path, part_files: Sequence, *, compression: str | None = None) -> pathlib.Path:
     """Assemble single-part EXR files into one multi-part EXR, one part in memory at a time.
 
     Part order, names, channels, pixel types and header attributes (double and m33d
     included) are those of ``part_files``; ``compression`` (default: each part's own).
-    Atomic: temp file + rename.
+    Atomic: temp file + rename.  When every part keeps its own compression, the compressed
+    chunks are copied as they are (:func:`geoillum.io.exr_header.assemble_raw`: no decode, no
+    re-encode); otherwise each part is decoded and re-encoded through OpenImageIO.
     """
     import OpenImageIO as oiio
 
     part_files = [pathlib.Path(p) for p in part_files]
     if not part_files:
         raise InputError("assemble_multipart needs at least one part file")
+    if compression is None:
+        heads = [_read_header_attrs(pf)[0] for pf in part_files]
+        names = [h[PART_ATTR].value if PART_ATTR in h else h.get("name", _Attr("", pf.stem, 0, 0)).value
+                 for h, pf in zip(heads, part_files)]
+        if len(set(names)) != len(names):
+            raise InputError(f"part names must be unique in a multi-part EXR, got {names!r}")
+        try:
+            with atomic_path(path) as tmp:
+                if not assemble_raw(tmp, part_files, names):
+                    raise _NotRaw  # atomic_path removes the temp file
+            return pathlib.Path(path)
+        except _NotRaw:
+            pass
     specs, patches = [], []
     for pf in part_files:
         (header, *_rest) = _read_header_attrs(pf)

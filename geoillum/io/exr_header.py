@@ -230,3 +230,112 @@ def _patch_doubles(path, patches: Sequence[Mapping[str, tuple[str, bytes]]]) -> 
             mm.flush()
         finally:
             mm.close()
+
+
+# ----------------------------------------------------------------------------- raw assembly
+#: scanlines per chunk by compression code (none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab)
+_LINES_PER_CHUNK = {0: 1, 1: 1, 2: 1, 3: 16, 4: 32, 5: 16, 6: 32, 7: 32, 8: 32, 9: 256}
+_TILED_FLAG, _LONG_NAMES_FLAG, _NON_IMAGE_FLAG = 0x200, 0x400, 0x800
+
+
+def _raw_attr(name: str, typ: str, raw: bytes) -> bytes:
+    return name.encode("latin-1") + b"\0" + typ.encode("latin-1") + b"\0" + struct.pack("<i", len(raw)) + raw
+
+
+def _scan_single_part(buf):
+    """``(attrs, chunks)`` of a single-part scanline EXR: raw ``(name, type, bytes)`` attributes and
+    ``(offset, length)`` of every chunk in offset-table order; None for any other kind of file."""
+    if len(buf) < 8 or bytes(buf[:4]) != _MAGIC:
+        return None
+    version = struct.unpack_from("<I", buf, 4)[0]
+    if version & 0xFF != 2 or version & (_TILED_FLAG | _NON_IMAGE_FLAG | _MULTIPART_FLAG):
+        return None
+    pos, attrs = 8, []
+    while True:
+        end = buf.find(b"\0", pos, pos + 256)
+        if end < 0:
+            return None
+        name = bytes(buf[pos:end]).decode("latin-1")
+        pos = end + 1
+        if not name:
+            break
+        end = buf.find(b"\0", pos, pos + 256)
+        if end < 0 or end + 5 > len(buf):
+            return None
+        typ = bytes(buf[pos:end]).decode("latin-1")
+        size = struct.unpack_from("<i", buf, end + 1)[0]
+        pos = end + 5
+        if size < 0 or pos + size > len(buf):
+            return None
+        attrs.append((name, typ, bytes(buf[pos:pos + size])))
+        pos += size
+    got = {n: (t, r) for n, t, r in attrs}
+    if "compression" not in got or "dataWindow" not in got or got["compression"][1][0] not in _LINES_PER_CHUNK:
+        return None
+    _, ymin, _, ymax = struct.unpack("<4i", got["dataWindow"][1])
+    lines = _LINES_PER_CHUNK[got["compression"][1][0]]
+    n = -(-(ymax - ymin + 1) // lines)
+    if pos + 8 * n > len(buf):
+        return None
+    chunks = []
+    for off in struct.unpack_from(f"<{n}Q", buf, pos):
+        if off + 8 > len(buf):
+            return None
+        size = struct.unpack_from("<i", buf, off + 4)[0]
+        if size < 0 or off + 8 + size > len(buf):
+            return None
+        chunks.append((off, 8 + size))
+    return attrs, chunks
+
+
+def assemble_raw(out_path, part_files: Sequence, names: Sequence[str]) -> bool:
+    """Write single-part scanline EXRs as one multi-part EXR, copying their compressed chunks.
+
+    Nothing is decoded: every attribute (the m33d and double ones included) and every pixel
+    chunk is copied byte for byte; each part gets the ``name`` ``names[i]``, ``type:
+    scanlineimage`` and ``chunkCount`` a multi-part file needs, and each chunk its part
+    number (OpenEXR file layout, version 2 with the multi-part bit).  Returns False, writing
+    nothing, when a file is not a single-part scanline EXR (the caller then re-encodes).
+    """
+    maps, scans = [], []
+    try:
+        for pf in part_files:
+            fh = open(pf, "rb")
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+            fh.close()
+            maps.append(mm)
+            scan = _scan_single_part(mm)
+            if scan is None:
+                return False
+            scans.append(scan)
+        headers, long_names = [], False
+        for (attrs, chunks), name in zip(scans, names):
+            own = [(n, t, r) for n, t, r in attrs if n not in ("name", "type", "chunkCount")]
+            own += [("name", "string", name.encode("utf-8")), ("type", "string", b"scanlineimage"),
+                    ("chunkCount", "int", struct.pack("<i", len(chunks)))]
+            own.sort(key=lambda a: a[0])
+            long_names |= any(len(n) > 31 or len(t) > 31 for n, t, _ in own)
+            headers.append(b"".join(_raw_attr(*a) for a in own) + b"\0")
+        head = _MAGIC + struct.pack("<I", 2 | _MULTIPART_FLAG | (_LONG_NAMES_FLAG if long_names else 0))
+        head += b"".join(headers) + b"\0"
+        pos = len(head) + sum(8 * len(c) for _, c in scans)
+        tables = []
+        for _, chunks in scans:
+            offs = []
+            for _, length in chunks:
+                offs.append(pos)
+                pos += 4 + length
+            tables.append(struct.pack(f"<{len(offs)}Q", *offs))
+        with open(out_path, "wb") as f:
+            f.write(head)
+            for t in tables:
+                f.write(t)
+            for i, (mm, (_, chunks)) in enumerate(zip(maps, scans)):
+                part = struct.pack("<i", i)
+                for off, length in chunks:
+                    f.write(part)
+                    f.write(mm[off:off + length])
+        return True
+    finally:
+        for mm in maps:
+            mm.close()

@@ -95,6 +95,17 @@ class Georef:
         m = np.asarray(m33, dtype=np.float64).reshape(3, 3)
         return cls(crs_wkt, (m[0, 2], m[0, 0], m[0, 1], m[1, 2], m[1, 0], m[1, 1]), width, height)
 
+    def window(self, row0: int, col0: int, height: int, width: int) -> "Georef":
+        """The georef of the ``height`` x ``width`` cells whose first cell is ``(row0, col0)``.
+
+        The same arithmetic as rasterio's ``transform * Affine.translation(col0, row0)``:
+        the window's corner is the grid's pixel-corner point ``(col0, row0)`` [CRS units].
+        """
+        x0, dx, rx, y0, ry, dy = self.geotransform
+        r, c = int(row0), int(col0)
+        return Georef(self.crs_wkt, (x0 + c * dx + r * rx, dx, rx, y0 + c * ry + r * dy, ry, dy),
+                      int(width), int(height))
+
     def _require_north_up(self):
         if self.geotransform[2] != 0.0 or self.geotransform[4] != 0.0:
             raise InputError(
