@@ -24,3 +24,18 @@ def shared_dem():
         return path
 
     return get
+
+
+@pytest.fixture(scope="module")
+def client():
+    """One LocalCluster of 2 single-threaded, warmed-up worker processes per test module."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    from geoillum import distributed
+
+    cluster = distributed.local_cluster(2)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()

@@ -43,18 +43,6 @@ def crop_tif(tmp_path_factory, shared_dem):
     return out
 
 
-@pytest.fixture(scope="module")
-def client():
-    """One LocalCluster of 2 single-threaded worker processes for the module."""
-    from distributed import Client
-
-    cluster = distributed.local_cluster(2)
-    c = Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
-
-
 def _cfg(folder: pathlib.Path, dem, *, scene=SCENE, times=TIMES, name="stack.exr", extra=""):
     folder.mkdir(parents=True, exist_ok=True)
     p = folder / "run.yaml"

@@ -55,18 +55,6 @@ def crop_tif(tmp_path_factory, shared_dem):
 
 
 @pytest.fixture(scope="module")
-def client():
-    """One LocalCluster of 2 single-threaded, warmed-up worker processes for the module."""
-    from distributed import Client
-
-    cluster = distributed.local_cluster(2)
-    c = Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
-
-
-@pytest.fixture(scope="module")
 def small_blocks():
     """Horizon blocks as small as the tiles: every tile seam is a horizon block seam."""
     mp = pytest.MonkeyPatch()
