@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ._sweep import NEG_HALF_PI, _atan
+from ._sweep import NEG_HALF_PI, _atan, _line_position
 
 COMBINE_CHUNK = 1  # rows blocks handed to a thread at a time (dynamic scheduling)
 COMBINE_ROWS = 16  # rows per work item of _combine
@@ -112,16 +112,9 @@ def _far_cell(F, ci, lmin, n1, j):  # F: one row (nlines,)
     for li in range(l0 - 2, l0 + 2):
         if li < 0 or li >= nl:
             continue
-        x = (li + lmin) + ci
-        if x < -1e-9 or x > n1 - 1 + 1e-9:
+        inside, j0, f = _line_position((li + lmin) + ci, n1)
+        if not inside:
             continue
-        j0 = int(math.floor(x))
-        if j0 < 0:
-            j0 = 0
-        f = x - j0
-        if j0 >= n1 - 1:
-            j0 = n1 - 1
-            f = 0.0
         v = F[li]
         if v != v:
             continue

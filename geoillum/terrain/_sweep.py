@@ -236,11 +236,12 @@ def _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _line_sample(zc, i, x, n1):
-    """Elevation of frame row i at fractional column x: linear between the two cells, the
-    nearer valid one next to nodata, NaN outside the row or on nodata."""
+def _line_position(x, n1):
+    """``(inside, j0, f)``: a line point at fractional column x of a row of n1 cells lies
+    between cells j0 and j0 + 1, at fraction f. The one rule the sweep samples lines by and
+    :func:`geoillum.terrain._nearfield._far_cell` finds them by."""
     if x < -1e-9 or x > n1 - 1 + 1e-9:
-        return np.nan
+        return False, 0, 0.0
     j0 = int(math.floor(x))
     if j0 < 0:
         j0 = 0
@@ -248,6 +249,16 @@ def _line_sample(zc, i, x, n1):
     if j0 >= n1 - 1:
         j0 = n1 - 1
         f = 0.0
+    return True, j0, f
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _line_sample(zc, i, x, n1):
+    """Elevation of frame row i at fractional column x: linear between the two cells, the
+    nearer valid one next to nodata, NaN outside the row or on nodata."""
+    inside, j0, f = _line_position(x, n1)
+    if not inside:
+        return np.nan
     za = np.float64(zc[i, j0])  # float32 frames: arithmetic in float64
     if f > 0.0:
         zb = np.float64(zc[i, j0 + 1])
