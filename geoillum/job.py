@@ -328,9 +328,6 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
     hours = durations_h(jd)
     gis = GisExports(cfg, georef, terrain, common)
     previews = Previews(cfg, terrain, dem, plan) if out.previews.enabled else None
-    if tiles is not None and (gis.active or previews is not None):
-        raise InputError("output.tiles: NetCDF, Zarr, GeoTIFF exports and previews need the whole grid; "
-                         "turn them off or turn output.tiles off")
     if tiles is not None:
         writer = TiledStackWriter(tiles, overwrite=out.overwrite)
     else:

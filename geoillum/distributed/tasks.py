@@ -164,22 +164,30 @@ def _chunk_terrain(spec: Spec, ch: tiling.Chunk, terrain_path, arrays=None):
     return t
 
 
+def _lit(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result, stages):
+    """``(index, timestep, terrain, channels, skipped)`` for each timestep index: the chunk lit."""
+    from ..engine import light_timestep
+
+    terrain = _chunk_terrain(spec, ch, terrain_result[0])
+    for i in indices:
+        tp = plan.timesteps[i]
+        channels, skipped = light_timestep(terrain, spec.scene, eph.at(tp.index), tp, stages,
+                                           extinction_coefficient=spec.extinction)
+        yield i, tp, terrain, channels, skipped
+
+
 # ------------------------------------------------------------------------------ single stack
 def light_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result):
     """Light one chunk at the timesteps ``indices`` → ``light_<chunk>_<first>.npz`` (single-stack mode)."""
-    from ..engine import Stages, light_timestep
+    from ..engine import Stages
 
     path = os.path.join(spec.folder, f"light_{ch.name}_t{indices[0]:06d}.npz")
     if _readable(path):
         return path, True, {}, {}
     _kill_hook(spec, ch)
     stages = Stages()
-    terrain = _chunk_terrain(spec, ch, terrain_result[0])
     arrays = {}
-    for i in indices:
-        tp = plan.timesteps[i]
-        channels, skipped = light_timestep(terrain, spec.scene, eph.at(tp.index), tp, stages,
-                                           extinction_coefficient=spec.extinction)
+    for i, tp, terrain, channels, skipped in _lit(spec, plan, eph, ch, indices, terrain_result, stages):
         for k, v in channels.items():
             arrays[f"{i}|{k}"] = np.ascontiguousarray(v, dtype=np.float32)
         arrays[f"{i}|__skipped__"] = np.array(json.dumps(list(skipped)))
@@ -217,7 +225,7 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
 
     ``info``: ``{"computed": [timestep index...], "skipped": {index: [(stage, why)...]}}``.
     """
-    from ..engine import Stages, light_timestep
+    from ..engine import Stages
     from ..io.part_names import part_name_for_time
     from ..job import _complete, _part_attrs
     from ..timescale import jd_to_iso
@@ -229,12 +237,8 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
         return str(stack.cache), True, {}, {"computed": [], "skipped": {}}
     _kill_hook(spec, ch)
     stages = Stages()
-    terrain = _chunk_terrain(spec, ch, terrain_result[0])
     skipped_by = {}
-    for i in todo:
-        tp = plan.timesteps[i]
-        channels, skipped = light_timestep(terrain, spec.scene, eph.at(tp.index), tp, stages,
-                                           extinction_coefficient=spec.extinction)
+    for i, tp, terrain, channels, skipped in _lit(spec, plan, eph, ch, todo, terrain_result, stages):
         channels = _complete(channels, plan, tp, skipped, terrain.shape, list(tiles.layers))
         with stages("write.tile"):
             stack.write("timestep", names[i], channels, _part_attrs(tp, list(tp.skipped) + list(skipped)))

@@ -66,6 +66,17 @@ def _near_sample(zc, rk, fr, x, n1):
     return z
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _near_max(zc, rk, fr, x, n1, zo, d, cv, tbest):
+    """max(tbest, tangent [-] from a cell at elevation zo to the near-field sample at row
+    rk + fr, column x, d metres away, curvature drop d² cv); tbest where the sample is nodata."""
+    z = _near_sample(zc, rk, fr, x, n1)
+    if not math.isfinite(z):
+        return tbest
+    tt = (z - np.float64(zo) - d * d * cv) / d
+    return tt if tt > tbest else tbest
+
+
 @njit(cache=True)
 def _nodata_spans(zc):
     """Runs of non-finite cells per row of zc, CSR style: row r holds [a[k], b[k]) for
@@ -238,13 +249,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
                             for j in range(j_lo, j_hi):
                                 if not math.isfinite(zo_row[j]):
                                     continue  # a nodata cell: NaN whatever it sees
-                                z = _near_sample(zc, rk, fr, j + off, n1)
-                                if not math.isfinite(z):
-                                    continue
-                                d = t * step_lat[j]
-                                tt = (z - np.float64(zo_row[j]) - d * d * cv) / d
-                                if tt > tb[j]:
-                                    tb[j] = tt
+                                tb[j] = _near_max(zc, rk, fr, j + off, n1, zo_row[j], t * step_lat[j], cv, tb[j])
                         if r1 == rk:
                             break
                 # the rest of the row, cell by cell
@@ -261,13 +266,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
                         x = j + off
                         if x < -1e-9 or x > n1 - 1 + 1e-9:
                             continue
-                        z = _near_sample(zc, rk, fr, x, n1)
-                        if not math.isfinite(z):
-                            continue
-                        d = t * step_lat[j]
-                        tt = (z - np.float64(zo_row[j]) - d * d * cv) / d
-                        if tt > tb[j]:
-                            tb[j] = tt
+                        tb[j] = _near_max(zc, rk, fr, x, n1, zo_row[j], t * step_lat[j], cv, tb[j])
             # far field + near field
             for j in range(n1):
                 ta[j] = _atan(tb[j])
