@@ -280,24 +280,36 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
             # rounding moves a line across a cell edge are flagged and redone below)
             ja = 1 if 1 > kc + lmin + 1 else kc + lmin + 1  # 1 <= la
             jz = n1 - 1 if n1 - 1 < nl + kc + lmin else nl + kc + lmin  # la < nl
-            for j in range(ja, jz):
-                la = j - kc
-                xa = la + ci
-                xb = (la - 1) + ci
-                la -= lmin
-                okj = math.floor(xa) == j and math.floor(xb) == j - 1
-                wa = 1.0 - (xa - j)
-                wb = xb - (j - 1)
-                va = Fi[la]
-                vb = Fi[la - 1]
-                ua = wa > 1e-9 and va == va
-                ub = wb > 1e-9 and vb == vb
-                num = (wa * va if ua else 0.0) + (wb * vb if ub else 0.0)
-                ws = (wa if ua else 0.0) + (wb if ub else 0.0)
-                h = num / ws if ws > 1e-9 else NEG_HALF_PI
-                hn = ta[j]
-                h = hn if tb[j] > -np.inf and hn > h else h
-                hrow[j] = h if okj else np.inf
+            # (slices indexed from 0 and bitwise logic: no wraparound or branches, so it vectorises)
+            m = jz - ja
+            if m > 0:
+                la0 = ja - kc - lmin
+                Fa = Fi[la0:la0 + m]
+                Fb = Fi[la0 - 1:la0 - 1 + m]
+                tas = ta[ja:jz]
+                tbs = tb[ja:jz]
+                hrs = hrow[ja:jz]
+                for p in range(m):
+                    la = (ja + p) - kc
+                    xa = la + ci
+                    xb = (la - 1) + ci
+                    fj = np.float64(ja + p)
+                    okj = (math.floor(xa) == fj) & (math.floor(xb) == fj - 1.0)
+                    wa = 1.0 - (xa - fj)
+                    wb = xb - (fj - 1.0)
+                    va = np.float64(Fa[p])
+                    vb = np.float64(Fb[p])
+                    ua = (wa > 1e-9) & (va == va)
+                    ub = (wb > 1e-9) & (vb == vb)
+                    wa = wa if ua else 0.0
+                    wb = wb if ub else 0.0
+                    num = wa * (va if ua else 0.0) + wb * (vb if ub else 0.0)
+                    ws = wa + wb
+                    hf = num / (ws if ws > 1e-9 else 1.0)
+                    h = hf if ws > 1e-9 else NEG_HALF_PI
+                    hn = tas[p]
+                    h = hn if (tbs[p] > -np.inf) & (hn > h) else h
+                    hrs[p] = h if okj else np.inf
             for j in range(n1):
                 zo = zo_row[j]
                 if not math.isfinite(zo):

@@ -269,15 +269,20 @@ def _line_sample(zc, i, x, n1):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _line_angles(best, S, V, s_off, cr, ia, ilo, ihi, ib, tmp, H):
+def _line_angles(best, S, V, s_off, cr, ia, ilo, ihi, ib, H):
     """H[ia:ib+1] = the line points' horizon angles [rad]: atan(best + (S - s_off) / R) where
     a tangent exists, NaN elsewhere (``cr`` = 1/R, or 0 without curvature)."""
-    for i in range(ilo, ihi + 1):
-        tmp[i] = _atan(best[i] + (S[i] - s_off) * cr)
+    # slices indexed from 0: no negative-index wraparound, so LLVM vectorises the atan
+    m = ihi + 1 - ilo
+    bs = best[ilo:ihi + 1]
+    Ss = S[ilo:ihi + 1]
+    Vs = V[ilo:ihi + 1]
+    Hs = H[ilo:ihi + 1]
+    for p in range(m):
+        a = _atan(bs[p] + (Ss[p] - s_off) * cr)
+        Hs[p] = a if Vs[p] & (bs[p] != -np.inf) else np.nan
     for i in range(ia, ilo):
         H[i] = np.nan
-    for i in range(ilo, ihi + 1):
-        H[i] = tmp[i] if V[i] and best[i] != -np.inf else np.nan
     for i in range(ihi + 1, ib + 1):
         H[i] = np.nan
 
@@ -311,7 +316,8 @@ def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, ca
     cache : dict that keeps the per-thread work arrays between calls, or None.
 
     Returns ``(F, lmin)``: F (n0, nlines) float32 — far-field horizon angle [rad] of line
-    ``lmin + l`` at step i (NaN where the line sample is invalid or sees no terrain).
+    ``lmin + l`` at step i (NaN where the line sample is invalid or sees no terrain; left
+    unwritten where the line is outside the grid, which :func:`._nearfield._combine` never reads).
     """
     n0, n1 = zc.shape
     lmin = int(math.floor(-float(c.max()))) - 1
@@ -445,11 +451,10 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, nea
                     B[i] = int(S[i] / max_dist) if finite_d else 0
                 nblk = B[n0 - 1] + 2
             _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
-            _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, hw, Hg[g])
-        for i in range(n0):
-            if ia <= i <= ib:
-                for g in range(ng):
-                    F[i, l0g + g] = Hg[g, i]
-            else:
-                for g in range(ng):
-                    F[i, l0g + g] = np.nan
+            _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, Hg[g])
+        # rows outside [ia, ib] are left as they are: no line of the group crosses the grid
+        # there, and _combine reads a line only where it does
+        for i in range(ia, ib + 1):
+            Fr = F[i, l0g:l0g + ng]
+            for g in range(ng):
+                Fr[g] = Hg[g, i]
