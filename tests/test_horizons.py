@@ -76,6 +76,56 @@ def test_search_distance_matches_brute_force(dmax):
     np.testing.assert_allclose(h, ref, atol=ANGLE_TOL * RAD)
 
 
+@pytest.mark.parametrize("dmax,curv", [(1500.0, False), (4000.0, True), (None, True)])
+def test_opposite_sectors_match_brute_force_both_ways(dmax, curv):
+    # horizon_angles sweeps sectors k and k + K/2 together (one set of hulls per block, the
+    # line and its mirror image); along a row both are 1-D maxima over the D window, with
+    # nodata samples excluded: check east and west exactly, over many blocks of length D
+    rng = np.random.default_rng(11)
+    n, cell = 900, 30.0
+    prof = np.cumsum(rng.normal(0, 8.0, n)) + 300 * np.sin(np.arange(n) / 23.0)
+    prof[rng.random(n) < 0.02] = np.nan
+    z = np.tile(prof, (3, 1))
+    hz = horizon_angles(z, dx_m=cell, dy_m=cell, n_sectors=4, max_distance_m=dmax, curvature=curv)
+    lim = np.inf if dmax is None else dmax
+    drop = 0.5 / EARTH_RADIUS_M if curv else 0.0
+    for k, sign in ((1, 1), (3, -1)):  # east, west
+        ref = np.full(n, -np.pi / 2)
+        for i in range(n):
+            if np.isnan(prof[i]):
+                ref[i] = np.nan
+                continue
+            u = np.arange(i + 1, n) if sign > 0 else np.arange(0, i)
+            d = np.abs(u - i) * cell
+            ok = (d <= lim + 1e-6) & np.isfinite(prof[u])
+            if ok.any():
+                ref[i] = math.atan(np.max((prof[u][ok] - prof[i] - d[ok] ** 2 * drop) / d[ok]))
+        # (the near field's sub-steps between the first two cells see the terrain in between,
+        # whose curvature drop is smaller than the next cell's: up to cell / 2R higher)
+        np.testing.assert_allclose(hz[k, 1], ref, atol=ANGLE_TOL * RAD + cell * drop, err_msg=f"sector {k}")
+
+
+@pytest.mark.parametrize("dx_rows", [False, True])
+def test_paired_sweep_matches_single_direction_sweeps(shared_dem, dx_rows):
+    # every sector from the paired sweep equals the one-direction sweep at its azimuth
+    # (the path the ray-march tests validate), to float32 rounding, on real terrain
+    import rasterio
+
+    from geoillum.terrain.horizons import horizon_tangent_frame
+    from geoillum.terrain.shadows import SECTOR_NEAR_CELLS, SECTOR_SUB_STEPS
+
+    with rasterio.open(shared_dem("N46E008.tif")) as ds:
+        z = ds.read(1, window=((300, 520), (600, 860))).astype(np.float64)
+    dx = np.linspace(62.0, 66.0, z.shape[0]) if dx_rows else 64.0
+    k, dmax = 16, 5000.0
+    hz = horizon_angles(z, dx_m=dx, dy_m=92.6, n_sectors=k, max_distance_m=dmax)
+    dxr = np.broadcast_to(np.asarray(dx, dtype=float), (z.shape[0],)).copy()
+    for q in range(k):
+        one = horizon_tangent_frame(z, dxr, 92.6, 360.0 * q / k, dmax, True, EARTH_RADIUS_M,
+                                    near=SECTOR_NEAR_CELLS, sub_rows=1, sub_steps=SECTOR_SUB_STEPS)
+        np.testing.assert_allclose(hz[q], one, atol=2e-6, rtol=0, err_msg=f"sector {q}")
+
+
 def test_nodata_horizon_is_nan_and_does_not_cast():
     z = np.zeros((30, 30))
     z[10, 10] = np.nan

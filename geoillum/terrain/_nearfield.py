@@ -18,8 +18,10 @@ COMBINE_ROWS = 16  # rows per work item of _combine
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _bilinear(zc, r, x):
-    """Bilinear sample of zc at fractional (r, x); nearest valid cell next to nodata."""
+def _bilinear(zc, r, x, io, jo):
+    """Bilinear sample of zc at fractional (r, x); next to nodata the nearest valid cell,
+    unless that is the observer's own cell (io, jo): NaN then (a void next to a cell must
+    not hand it its own elevation as terrain, a false flat horizon)."""
     n0, n1 = zc.shape
     r0 = int(math.floor(r))
     x0 = int(math.floor(x))
@@ -44,12 +46,15 @@ def _bilinear(zc, r, x):
         return v
     rn = r0 if fr < 0.5 else r1
     xn = x0 if fx < 0.5 else x1
+    if rn == io and xn == jo:
+        return np.nan
     return np.float64(zc[rn, xn])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _near_sample(zc, rk, fr, x, n1):
-    """The near-field sample at row rk + fr, column x (bilinear; nearest valid next to nodata)."""
+def _near_sample(zc, rk, fr, x, n1, io, jo):
+    """The near-field sample at row rk + fr, column x for the observer at (io, jo) (bilinear;
+    nearest valid next to nodata, see :func:`_bilinear`)."""
     x0 = int(x) if x >= 0.0 else 0
     if x0 >= n1 - 1:
         x0 = n1 - 1
@@ -62,15 +67,15 @@ def _near_sample(zc, rk, fr, x, n1):
     z11 = np.float64(zc[r1, x1])
     z = (z00 + fx * (z01 - z00)) * (1.0 - fr) + (z10 + fx * (z11 - z10)) * fr
     if not math.isfinite(z):
-        z = _bilinear(zc, rk + fr, x)
+        z = _bilinear(zc, rk + fr, x, io, jo)
     return z
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _near_max(zc, rk, fr, x, n1, zo, d, cv, tbest):
+def _near_max(zc, rk, fr, x, n1, io, jo, zo, d, cv, tbest):
     """max(tbest, tangent [-] from a cell at elevation zo to the near-field sample at row
     rk + fr, column x, d metres away, curvature drop d² cv); tbest where the sample is nodata."""
-    z = _near_sample(zc, rk, fr, x, n1)
+    z = _near_sample(zc, rk, fr, x, n1, io, jo)
     if not math.isfinite(z):
         return tbest
     tt = (z - np.float64(zo) - d * d * cv) / d
@@ -249,7 +254,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
                             for j in range(j_lo, j_hi):
                                 if not math.isfinite(zo_row[j]):
                                     continue  # a nodata cell: NaN whatever it sees
-                                tb[j] = _near_max(zc, rk, fr, j + off, n1, zo_row[j], t * step_lat[j], cv, tb[j])
+                                tb[j] = _near_max(zc, rk, fr, j + off, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
                         if r1 == rk:
                             break
                 # the rest of the row, cell by cell
@@ -266,7 +271,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
                         x = j + off
                         if x < -1e-9 or x > n1 - 1 + 1e-9:
                             continue
-                        tb[j] = _near_max(zc, rk, fr, x, n1, zo_row[j], t * step_lat[j], cv, tb[j])
+                        tb[j] = _near_max(zc, rk, fr, x, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
             # far field + near field
             for j in range(n1):
                 ta[j] = _atan(tb[j])

@@ -1,5 +1,6 @@
 """Far field of the horizon sweep (see :mod:`geoillum.terrain.horizons` for the method):
-lines along one azimuth, sampled once, swept with upper convex hulls.
+lines along one azimuth (and, on request, the opposite one), sampled once, swept with the
+upper convex hulls of :mod:`._hull`.
 
 Numba kernels on plain arrays, no I/O. ``_atan`` (Cephes, within 1 ulp of libm) vectorises
 where ``math.atan`` does not.
@@ -12,10 +13,11 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from ._hull import CHUNK, _chunk_max, _far_line, _pass_down
+
 EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius [m]
 NEG_HALF_PI = -0.5 * math.pi
 LINE_GROUP = 16  # neighbouring lines sampled together by the sweep (memory order)
-CHUNK = 16  # samples per run in the bounded direct scan of the sweep
 # work handed to the threads at a time (dynamic scheduling keeps both cores busy when
 # the work per item is uneven or a core is shared): line groups
 SWEEP_CHUNK = 2
@@ -44,195 +46,6 @@ def _atan(x):
           + 4.853903996359136964868e2) * z + 1.945506571482613964425e2)
     r = y0 + (xr + (xr * z * p / q + mb))
     return r if x > 0.0 else (-r if x < 0.0 else x)
-
-
-# --------------------------------------------------------------------------------------
-# hull helpers (points in (s, w) with s strictly increasing left to right)
-# --------------------------------------------------------------------------------------
-@njit(cache=True, inline="always", error_model="numpy")
-def _is_tangent(hs, hw, n, rev, so, wo, k):
-    """True when vertex k's outgoing edge does not rise above the line from the observer."""
-    if k >= n - 1:
-        return True
-    if rev:
-        a = n - 1 - k
-        b = a - 1
-    else:
-        a = k
-        b = k + 1
-    # edge(a->b) <= slope(o->a)  <=>  (wb-wa)(sa-so) <= (wa-wo)(sb-sa)
-    return (hw[b] - hw[a]) * (hs[a] - so) <= (hw[a] - wo) * (hs[b] - hs[a])
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _tangent(hs, hw, n, rev, so, wo):
-    """Largest slope (w - wo)/(s - so) from (so, wo), left of all n hull vertices.
-
-    Vertex k (left to right) is hs[n-1-k] when ``rev`` else hs[k]. The predicate "edge k
-    does not rise above the observer's line to vertex k" is monotone along an upper hull;
-    galloping from the near end, then bisection, finds the first vertex where it holds
-    (hulls here are small and the tangent point near: ~2.5 tests per query on real DEMs).
-    """
-    lo = 0
-    step = 1
-    hi = 0
-    while not _is_tangent(hs, hw, n, rev, so, wo, hi):
-        lo = hi + 1
-        hi = hi + step
-        step *= 2
-        if hi >= n - 1:
-            hi = n - 1
-            break
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if _is_tangent(hs, hw, n, rev, so, wo, mid):
-            hi = mid
-        else:
-            lo = mid + 1
-    k = n - 1 - lo if rev else lo
-    return (hw[k] - wo) / (hs[k] - so)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l):
-    """Far-field tangent slope of every point of one line toward increasing index.
-
-    S, W, V : along-line distance [m], curvature-reduced elevation w [m], validity; B, nblk :
-    block index of each sample (blocks of length D) and their count. Fills ``best[ilo:ihi+1]``
-    with max (w_u - w_i)/(S_u - S_i) over valid u >= i + near + 1 within (S_i, S_i + D]
-    (-inf: none). ``hs``, ``hw``, ``cmax``, ``bmax_l``: work arrays.
-    """
-    n0 = S.shape[0]
-    best[ilo:ihi + 1] = -np.inf
-    # the highest valid sample of each block (bounds the tangent into the next block)
-    if nblk <= bmax_l.shape[0]:
-        bmax = bmax_l[:nblk]
-    else:
-        bmax = np.empty(nblk)
-    bmax[:] = -np.inf
-    cmax[:] = -np.inf
-    if finite_d:
-        for i in range(ilo, ihi + 1):
-            if V[i]:
-                if W[i] > bmax[B[i]]:
-                    bmax[B[i]] = W[i]
-                if W[i] > cmax[i // CHUNK]:
-                    cmax[i // CHUNK] = W[i]
-    # ---- far field: samples u >= i + near + 1 only (the near field is marched exactly
-    # from each cell centre by _combine), within (S_i, S_i + D]. Blocks of length D
-    # keyed on the observer i. Pass A: from u to the end of i's block, hull built
-    # backwards (stack, top = leftmost), tangent by galloping search.
-    top = 0
-    cur_blk = -1
-    for i in range(ihi, ilo - 1, -1):
-        u = i + near + 1
-        if u > ihi:
-            continue  # nothing valid ahead yet (the hull is still empty)
-        if finite_d:
-            blk = B[i]
-            if blk != cur_blk:
-                top = 0
-                cur_blk = blk
-            if B[u] != blk:
-                continue  # u already in the next block: pass B covers it
-        if V[u]:
-            su = S[u]
-            wu = W[u]
-            while top >= 2:
-                a = top - 1
-                b = top - 2
-                # drop a if it is not above the segment (u -> b)
-                if (hw[a] - wu) * (hs[b] - su) <= (hw[b] - wu) * (hs[a] - su):
-                    top -= 1
-                else:
-                    break
-            hs[top] = su
-            hw[top] = wu
-            top += 1
-        if top > 0 and V[i]:
-            best[i] = _tangent(hs, hw, top, True, S[i], W[i])
-    # ---- pass B: the next block's prefix up to S_i + D, hull built forwards (lazily,
-    # only as far as a query needs); where u lies past the next block's start (the
-    # last `near` observers of a block) the window is scanned directly. A query is
-    # skipped when the next block's highest sample cannot beat the pass-A tangent.
-    if finite_d:
-        top = 0
-        cur_blk = -1
-        p = 0
-        ps = 0
-        wnext = -np.inf
-        dlong = max_dist * (1.0 + 1e-9)
-        for i in range(ilo, ihi + 1):
-            u = i + near + 1
-            if u > ihi:
-                break
-            blk = B[i]
-            if blk != cur_blk:
-                top = 0
-                cur_blk = blk
-                lim0 = (blk + 1) * max_dist
-                if ps < i:
-                    ps = i
-                while ps < n0 and S[ps] < lim0:
-                    ps += 1
-                p = ps
-                wnext = bmax[blk + 1]
-            if not V[i] or ps > ihi:
-                continue
-            # upper bound of any tangent into the next block (its points are at least
-            # S[ps] - S[i] and at most D away)
-            num = wnext - W[i]
-            den = S[ps] - S[i] if num >= 0.0 else dlong
-            if den > 0.0 and num <= best[i] * den:  # num / den <= best, without the division
-                continue
-            lim = S[i] + max_dist
-            if u > ps:
-                # scanned directly, skipping runs of CHUNK samples whose highest sample
-                # cannot beat the best tangent so far
-                k = u
-                t = best[i]
-                si = S[i]
-                wi = W[i]
-                while k <= ihi and S[k] <= lim:
-                    kc = k // CHUNK
-                    cm = cmax[kc] - wi
-                    kend = (kc + 1) * CHUNK
-                    dk = S[k] - si
-                    if cm <= t * (dk if cm >= 0.0 else dlong):
-                        k = kend
-                        continue
-                    if kend > ihi + 1:
-                        kend = ihi + 1
-                    while k < kend and S[k] <= lim:
-                        if V[k]:
-                            dk = S[k] - si
-                            if W[k] - wi > t * dk:
-                                tk = (W[k] - wi) / dk
-                                if tk > t:
-                                    t = tk
-                        k += 1
-                if t > best[i]:
-                    best[i] = t
-                continue
-            while p <= ihi and S[p] <= lim:
-                if V[p]:
-                    sp_ = S[p]
-                    wp_ = W[p]
-                    while top >= 2:
-                        a = top - 1
-                        b = top - 2
-                        if (hw[a] - hw[b]) * (sp_ - hs[b]) <= (wp_ - hw[b]) * (hs[a] - hs[b]):
-                            top -= 1
-                        else:
-                            break
-                    hs[top] = sp_
-                    hw[top] = wp_
-                    top += 1
-                p += 1
-            if top > 0:
-                t = _tangent(hs, hw, top, False, S[i], W[i])
-                if t > best[i]:
-                    best[i] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -295,16 +108,20 @@ def _sweep_work(n0, cache=None):
     if cache is not None and key in cache:
         return cache[key]
     g = LINE_GROUP
+    nc = n0 // CHUNK + 1
     work = (np.empty((nt, g, n0)), np.empty((nt, g, n0)), np.empty((nt, g, n0), dtype=np.bool_),
             np.empty((nt, g, n0), dtype=np.float32), np.empty((nt, 3, n0)), np.empty((nt, n0), dtype=np.int64),
-            np.empty((nt, n0 // CHUNK + 1)), np.empty((nt, n0 + 2)), np.empty((nt, n0, g)))
+            np.empty((nt, nc)), np.empty((nt, n0 + 2)), np.empty((nt, n0, g)),
+            # both directions at once: the mirrored line, the passes' results, its F rows
+            np.empty((nt, 7, n0)), np.empty((nt, n0), dtype=np.bool_), np.empty((nt, n0), dtype=np.int64),
+            np.empty((nt, nc)), np.empty((nt, n0 + 2)), np.empty((nt, g, n0), dtype=np.float32))
     if cache is not None:
         cache[key] = work
     return work
 
 
-def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, cache=None):
-    """Sweep all lines of one azimuth in the canonical frame.
+def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, cache=None, both=False):
+    """Sweep all lines of one azimuth in the canonical frame (and of the opposite one).
 
     zc : (n0, n1) float64 — elevation, "ahead" (the look direction) = increasing axis 0.
     c : (n0,) float64 — lateral position (axis-1 index) of line 0 at step i.
@@ -315,27 +132,37 @@ def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, ca
     buf : 1-D float32 work array reused between calls (grown as needed), or None.
     cache : dict that keeps the per-thread work arrays between calls, or None.
 
+    both : also the opposite direction (toward decreasing axis 0) from the same lines: each
+        block's hulls are built once for the two (:func:`._hull._pass_down` on the line and
+        on its mirror image).
+
     Returns ``(F, lmin)``: F (n0, nlines) float32 — far-field horizon angle [rad] of line
     ``lmin + l`` at step i (NaN where the line sample is invalid or sees no terrain; left
     unwritten where the line is outside the grid, which :func:`._nearfield._combine` never reads).
+    With ``both``, ``(F, Fb, lmin)``: ``Fb[k]`` is the opposite direction's at step ``n0 - 1 - k``
+    (the row order of the reversed frame).
     """
     n0, n1 = zc.shape
     lmin = int(math.floor(-float(c.max()))) - 1
     lmax = int(math.ceil(n1 - 1 - float(c.min()))) + 1
     size = n0 * (lmax - lmin + 1)
-    if buf is not None and buf.size >= size:
+    nf = 2 if both else 1
+    if buf is not None and buf.size >= nf * size:
         F = buf[:size].reshape(n0, lmax - lmin + 1)
+        Fb = buf[size:2 * size].reshape(n0, lmax - lmin + 1) if both else F[:1]
     else:
         F = np.empty((n0, lmax - lmin + 1), dtype=np.float32)
+        Fb = np.empty_like(F) if both else F[:1]
     with numba.parallel_chunksize(SWEEP_CHUNK):  # dynamic: line groups differ in length
-        _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, near, _sweep_work(n0, cache))
-    return F, lmin
+        _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, Fb, bool(both), lmin, lmax, near,
+                     _sweep_work(n0, cache))
+    return (F, Fb, lmin) if both else (F, lmin)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, near, work):
+def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, Fb, both, lmin, lmax, near, work):
     n0, n1 = zc.shape
-    Sw, Ww, Vw, Hw, Rw, Bw, Cw, Mw, Zw = work
+    Sw, Ww, Vw, Hw, Rw, Bw, Cw, Mw, Zw, Xw, Vmw, Bmw, Cmw, Mmw, Hbw = work
     cr = inv_r if curvature else 0.0
     half_inv_r = 0.5 * inv_r
     finite_d = math.isfinite(max_dist)
@@ -376,6 +203,18 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, nea
         cmax = Cw[tid]
         bmax_l = Mw[tid]
         Zg = Zw[tid]  # (n0, LINE_GROUP): row i of the group's lines, contiguous (SIMD)
+        Sm = Xw[tid, 0]  # the mirrored line (both directions)
+        Wm = Xw[tid, 1]
+        oA = Xw[tid, 2]
+        cA = Xw[tid, 3]
+        oM = Xw[tid, 4]
+        cM = Xw[tid, 5]
+        best_m = Xw[tid, 6]
+        Vm = Vmw[tid]
+        Bm = Bmw[tid]
+        cmax_m = Cmw[tid]
+        bmax_m = Mmw[tid]
+        Hb = Hbw[tid]
         l0 = lmin + l0g
         # rows where some line of the group crosses the grid (c is monotone: an interval);
         # the lines are NaN elsewhere
@@ -437,9 +276,12 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, nea
                     if ilo == n0:
                         ilo = i
                     ihi = i
+                else:
+                    W[i] = -np.inf
             if nvalid == 0:
                 for i in range(ia, ib + 1):
                     Hg[g, i] = np.nan
+                    Hb[g, n0 - 1 - i] = np.nan
                 continue
             # ---- ahead = increasing index
             if const_sp0:
@@ -450,11 +292,52 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, lmin, lmax, nea
                 for i in range(n0):
                     B[i] = int(S[i] / max_dist) if finite_d else 0
                 nblk = B[n0 - 1] + 2
-            _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
+            if not both:
+                _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
+                _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, Hg[g])
+                continue
+            # ---- both directions: the line and its mirror image (s -> -s, index k = n0-1-i,
+            # blocks numbered from the other end); w = z - s²/2R is the same on both, and the
+            # opposite direction's angle is atan(best - s/R) (its s is -s)
+            klo = n0 - 1 - ihi
+            khi = n0 - 1 - ilo
+            btop = B[n0 - 1]
+            for k in range(klo, khi + 1):
+                i = n0 - 1 - k
+                Sm[k] = -S[i]
+                Wm[k] = W[i]
+                Vm[k] = V[i]
+                Bm[k] = btop - B[i]
+            oA[ilo:ihi + 1] = -np.inf
+            cA[ilo:ihi + 1] = -np.inf
+            oM[klo:khi + 1] = -np.inf
+            cM[klo:khi + 1] = -np.inf
+            bmaxm = bmax_m[:btop + 1] if btop + 1 <= bmax_m.shape[0] else np.empty(btop + 1)
+            if finite_d:
+                _chunk_max(W, ilo, ihi, cmax)
+                _chunk_max(Wm, klo, khi, cmax_m)
+                bmaxm[:] = -np.inf
+                for k in range(klo, khi + 1):
+                    if Wm[k] > bmaxm[Bm[k]]:
+                        bmaxm[Bm[k]] = Wm[k]
+            # look up along the line (own) and down into each block (cross, for the mirror);
+            # then the mirror, its look-down queries bounded by the first pass's results
+            _pass_down(S, W, V, B, ilo, ihi, near, max_dist, oA, cA, oA, False, cmax, bmaxm, hs, hw)
+            _pass_down(Sm, Wm, Vm, Bm, klo, khi, near, max_dist, oM, cM, oA, True, cmax_m, bmaxm, hs, hw)
+            for i in range(ilo, ihi + 1):
+                best[i] = max(oA[i], cM[n0 - 1 - i])
+            for k in range(klo, khi + 1):
+                best_m[k] = max(oM[k], cA[n0 - 1 - k])
             _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, Hg[g])
+            _line_angles(best_m, Sm, Vm, 0.0, cr, n0 - 1 - ib, klo, khi, n0 - 1 - ia, Hb[g])
         # rows outside [ia, ib] are left as they are: no line of the group crosses the grid
         # there, and _combine reads a line only where it does
         for i in range(ia, ib + 1):
             Fr = F[i, l0g:l0g + ng]
             for g in range(ng):
                 Fr[g] = Hg[g, i]
+        if both:
+            for k in range(n0 - 1 - ib, n0 - ia):
+                Fr = Fb[k, l0g:l0g + ng]
+                for g in range(ng):
+                    Fr[g] = Hb[g, k]

@@ -57,8 +57,15 @@ is ``dy tan(az) / dx[row]`` (constant grid azimuth, a rhumb line on the local pl
 on flat lines the row shift per column uses the mean ``dx`` and the along-line step
 uses the ``dx`` of the row the line is in.
 
-Modules: :mod:`._sweep` (far field: line sampling, hull passes), :mod:`._nearfield`
-(near field, assembly, frames); this one sets up the geometry and holds the per-cell kernels.
+Opposite azimuths (the sector precompute's k and k + K/2) share one sweep: the same lines,
+sampled once, and each block's hulls built once — a suffix hull answers the queries that
+look up the line within the block and those that look down into it from the next block, and
+the same pass on the mirrored line (s -> -s) gives the prefix hulls
+(:func:`horizon_tangent_pair`; ~13 % less sweep time than two sweeps).
+
+Modules: :mod:`._sweep` (far field: line sampling, the sweep driver), :mod:`._hull` (hull
+passes along one line), :mod:`._nearfield` (near field, assembly, frames); this one sets up
+the geometry and holds the per-cell kernels.
 """
 from __future__ import annotations
 
@@ -148,8 +155,8 @@ def _check_out(out, shape):
     return out is None or (out.dtype == np.float32 and out.flags.c_contiguous)
 
 
-def _fbuf(cache, n0, n1):
-    need = n0 * (n0 + n1 + 3)  # the most lines a frame needs
+def _fbuf(cache, n0, n1, tables=1):
+    need = tables * n0 * (n0 + n1 + 3)  # the most lines a frame needs
     if cache.get("fbuf") is None or cache["fbuf"].size < need:
         cache["fbuf"] = np.empty(need, dtype=np.float32)
     return cache["fbuf"]
@@ -185,6 +192,58 @@ def horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, eart
         _combine(F, lmin, zc, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
                  int(sub_steps), out, flat, flip, *spans)
     return out
+
+
+def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth_radius_m, near=NEAR_CELLS,
+                         sub_rows=SUB_ROWS, origin=(0, 0), sub_steps=SUB_STEPS, cache=None, out=None,
+                         out_opposite=None):
+    """Horizon angles [rad] toward ``azimuth_deg`` and toward ``azimuth_deg + 180°`` at once.
+
+    Both directions use the same sweep lines (one of them swept in reverse): the lines are
+    sampled once and each block's convex hulls built once for the two; each direction gets
+    its own exact near field. Arguments as :func:`horizon_tangent_frame`; returns
+    ``(out, out_opposite)``, each (ny, nx) float32. The line family is the one of the
+    direction that looks toward increasing frame rows; the other equals
+    :func:`horizon_tangent_frame`'s result up to rounding.
+    """
+    if cache is None:
+        cache = {}
+    kw = dict(near=near, sub_rows=sub_rows, origin=origin, sub_steps=sub_steps, cache=cache)
+    if not (_check_out(out, z.shape) and _check_out(out_opposite, z.shape)):
+        a, b = horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth_radius_m, **kw)
+        out = a if out is None else _assign(out, a)
+        out_opposite = b if out_opposite is None else _assign(out_opposite, b)
+        return out, out_opposite
+    flat, flip, c, sp0, sp1, step_lat = _lines(z, dx_rows, dy, azimuth_deg, origin)
+    if flip:  # sweep in the unflipped frame: the lines of the opposite azimuth
+        flat2, flip2, c, sp0, sp1, step_lat = _lines(z, dx_rows, dy, azimuth_deg + 180.0, origin)
+        if flat2 != flat or flip2:  # rounding put the two in different line families (45°)
+            return (horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth_radius_m,
+                                          out=out, **kw),
+                    horizon_tangent_frame(z, dx_rows, dy, azimuth_deg + 180.0, max_dist, curvature,
+                                          earth_radius_m, out=out_opposite, **kw))
+    zf, spans_f = _frame_of(z, flat, False, cache)
+    zr, spans_r = _frame_of(z, flat, True, cache)
+    n0, n1 = zf.shape
+    inv_r = 1.0 / earth_radius_m
+    F, Fb, lmin = _sweep_lines(zf, c, sp0, sp1, float(max_dist), inv_r, bool(curvature), int(near),
+                               buf=_fbuf(cache, n0, n1, 2), cache=cache, both=True)
+    c_r = np.ascontiguousarray(c[::-1])
+    res = [np.empty(z.shape, dtype=np.float32) if out is None else out,
+           np.empty(z.shape, dtype=np.float32) if out_opposite is None else out_opposite]
+    # the unflipped sweep looks toward increasing frame rows
+    ahead, behind = (res[1], res[0]) if flip else (res[0], res[1])
+    with numba.parallel_chunksize(COMBINE_CHUNK):
+        _combine(F, lmin, zf, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
+                 int(sub_steps), ahead, flat, False, *spans_f)
+        _combine(Fb, lmin, zr, c_r, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
+                 int(sub_steps), behind, flat, True, *spans_r)
+    return res[0], res[1]
+
+
+def _assign(dst, src):
+    dst[...] = src
+    return dst
 
 
 # --------------------------------------------------------------------------------------

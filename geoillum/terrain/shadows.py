@@ -30,6 +30,7 @@ from .horizons import (
     SHADOW_NODATA,
     compare_kernel,
     horizon_tangent_frame,
+    horizon_tangent_pair,
     shadow_from_horizons_kernel,
     shadow_from_two_planes,
     darken_from_two_planes,
@@ -145,10 +146,13 @@ def horizon_angles(elevation_m, *, dx_m, dy_m, n_sectors=16, max_distance_m=2000
         raise InputError(f"n_sectors must be an integer >= 4, got {n_sectors!r}")
     out = np.empty((k,) + z.shape, dtype=np.float32)
     cache = {}  # the four sweep frames of the DEM and the work arrays, shared by the sectors
-    for q in range(k):
-        horizon_tangent_frame(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m),
-                              near=int(near_cells), sub_rows=1, origin=index_origin,
-                              sub_steps=SECTOR_SUB_STEPS, cache=cache, out=out[q])
+    kw = dict(near=int(near_cells), sub_rows=1, origin=index_origin, sub_steps=SECTOR_SUB_STEPS, cache=cache)
+    half = k // 2 if k % 2 == 0 else 0  # opposite sectors share their sweep lines and hulls
+    for q in range(half):
+        horizon_tangent_pair(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q],
+                             out_opposite=out[q + half], **kw)
+    for q in range(k if half == 0 else 0):
+        horizon_tangent_frame(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q], **kw)
     return out
 
 
