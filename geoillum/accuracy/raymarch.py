@@ -1,6 +1,6 @@
 """Brute-force reference shadows: march a ray from every cell centre (the study's reference).
 
-The same deliberately simple algorithm as ``tests/raymarch.py`` (which the tests keep using):
+The tests import it too (through ``tests/raymarch.py``). A deliberately simple algorithm:
 step along the source azimuth in small fixed metric steps, sample the DEM bilinearly (nearest
 valid cell next to nodata) and compare the curved-earth elevation angle of every sample with
 the source altitude.  No hull, no sectors, no interpolation between sweep lines.
