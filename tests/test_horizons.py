@@ -76,14 +76,21 @@ def test_search_distance_matches_brute_force(dmax):
     np.testing.assert_allclose(h, ref, atol=ANGLE_TOL * RAD)
 
 
+@pytest.mark.parametrize("shape", ["rough", "convex"])
 @pytest.mark.parametrize("dmax,curv", [(1500.0, False), (4000.0, True), (None, True)])
-def test_opposite_sectors_match_brute_force_both_ways(dmax, curv):
+def test_opposite_sectors_match_brute_force_both_ways(dmax, curv, shape):
     # horizon_angles sweeps sectors k and k + K/2 together (one set of hulls per block, the
     # line and its mirror image); along a row both are 1-D maxima over the D window, with
-    # nodata samples excluded: check east and west exactly, over many blocks of length D
+    # nodata samples excluded: check east and west exactly, over many blocks of length D.
+    # On the convex profile the farthest sample in the window is the horizon, so a window
+    # edge off by one sample shows (D = 4 km is not a multiple of the 30 m step: the block
+    # ends fall at varying offsets)
     rng = np.random.default_rng(11)
     n, cell = 900, 30.0
-    prof = np.cumsum(rng.normal(0, 8.0, n)) + 300 * np.sin(np.arange(n) / 23.0)
+    if shape == "rough":
+        prof = np.cumsum(rng.normal(0, 8.0, n)) + 300 * np.sin(np.arange(n) / 23.0)
+    else:
+        prof = 0.05 * (np.arange(n) - n / 2.0) ** 2
     prof[rng.random(n) < 0.02] = np.nan
     z = np.tile(prof, (3, 1))
     hz = horizon_angles(z, dx_m=cell, dy_m=cell, n_sectors=4, max_distance_m=dmax, curvature=curv)

@@ -170,6 +170,8 @@ def _pass_down(S, W, V, B, ilo, ihi, near, max_dist, own, cross, lb, lb_on, cmax
                         cross[o] = _scan_down(S, W, V, cmax, o, o - near - 1, ilo, S[o] - max_dist, cross[o], dlong)
                 oc = blk_end
                 oc_lo = p + 1 + near
+                while oc >= oc_lo and S[p] < S[oc] - max_dist:
+                    oc -= 1  # even this block's last point is out of their window: nothing here
             cur = b
             blk_end = p
         if V[p]:
