@@ -148,6 +148,8 @@ def per_timestep(repeats=30, sweep_repeats=3):
     g = Geodesic.WGS84
     dx = np.array([g.Inverse(la, 0.0, la, 1.0 / 1200.0)["s12"] for la in lats])
     dy = g.Inverse(46.5, 0.0, 46.5 + 1.0 / 1200.0, 0.0)["s12"]
+    # JIT warm-up of the float64 / per-row-dx specialisation (a cold cache compiles it here)
+    horizon_angles(z[:64, :64], dx_m=dx[:64], dy_m=dy, n_sectors=K, max_distance_m=D_M)
     t0 = time.perf_counter()
     hz = horizon_angles(z, dx_m=dx, dy_m=dy, n_sectors=K, max_distance_m=D_M)
     t_pre = time.perf_counter() - t0
