@@ -147,12 +147,14 @@ def horizon_angles(elevation_m, *, dx_m, dy_m, n_sectors=16, max_distance_m=2000
     out = np.empty((k,) + z.shape, dtype=np.float32)
     cache = {}  # the four sweep frames of the DEM and the work arrays, shared by the sectors
     kw = dict(near=int(near_cells), sub_rows=1, origin=index_origin, sub_steps=SECTOR_SUB_STEPS, cache=cache)
-    half = k // 2 if k % 2 == 0 else 0  # opposite sectors share their sweep lines and hulls
-    for q in range(half):
-        horizon_tangent_pair(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q],
-                             out_opposite=out[q + half], **kw)
-    for q in range(k if half == 0 else 0):
-        horizon_tangent_frame(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q], **kw)
+    if k % 2 == 0:  # opposite sectors share their sweep lines and hulls
+        half = k // 2
+        for q in range(half):
+            horizon_tangent_pair(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q],
+                                 out_opposite=out[q + half], **kw)
+    else:
+        for q in range(k):
+            horizon_tangent_frame(z, dx, dy, 360.0 * q / k, d, curvature, float(earth_radius_m), out=out[q], **kw)
     return out
 
 
