@@ -133,6 +133,18 @@ def test_paired_sweep_matches_single_direction_sweeps(shared_dem, dx_rows):
         np.testing.assert_allclose(hz[q], one, atol=2e-6, rtol=0, err_msg=f"sector {q}")
 
 
+def test_odd_sector_count_matches_paired_sectors():
+    # odd K has no opposite sectors: each is swept alone; north (sector 0) must equal the
+    # paired sweep's north from an even K, and K = 5's 72° must equal K = 10's sector 2
+    rng = np.random.default_rng(5)
+    z = np.cumsum(np.cumsum(rng.normal(0, 3.0, (90, 110)), axis=0), axis=1)
+    odd = horizon_angles(z, dx_m=30.0, dy_m=30.0, n_sectors=5, max_distance_m=1200.0)
+    even = horizon_angles(z, dx_m=30.0, dy_m=30.0, n_sectors=10, max_distance_m=1200.0)
+    assert odd.shape == (5, 90, 110)
+    np.testing.assert_allclose(odd[0], even[0], atol=2e-6, rtol=0)
+    np.testing.assert_allclose(odd[1], even[2], atol=2e-6, rtol=0)
+
+
 def test_nodata_horizon_is_nan_and_does_not_cast():
     z = np.zeros((30, 30))
     z[10, 10] = np.nan
