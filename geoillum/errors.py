@@ -5,6 +5,10 @@ Every error a *user* can cause (bad argument, bad file, bad config) derives from
 without a traceback.  Each subclass also subclasses the matching built-in, so callers of
 the Python API can catch ``ValueError`` or ``OSError`` as usual (after rasterio).
 Messages name the argument, file or key path, and say how to fix it.
+
+What geoillum accepts but has to assume (a 0–360° longitude, a date outside the validated
+range) is said with :func:`warn`, a :class:`GeoillumWarning` that the CLI prints as one line
+``geoillum CMD: warning: MESSAGE``.
 """
 from __future__ import annotations
 
@@ -33,3 +37,14 @@ class ConfigError(GeoillumError, ValueError):
 
 class OutputError(GeoillumError, OSError):
     """An output that cannot be written (unwritable folder, disk full...)."""
+
+
+class GeoillumWarning(UserWarning):
+    """Something geoillum accepted but had to assume (the CLI prints it as one line)."""
+
+
+def warn(message: str) -> None:
+    """Issue a :class:`GeoillumWarning`: say what was accepted and what was assumed."""
+    import warnings
+
+    warnings.warn(message, GeoillumWarning, stacklevel=2)

@@ -2,15 +2,17 @@
 
 Each subcommand lives in its own module with two functions, ``add_parser(subparsers)`` and
 ``run(args) -> int``.  User errors (:class:`geoillum.errors.GeoillumError`) print one message
-and exit with code 2, without a traceback.
+and exit with code 2, without a traceback; a :class:`geoillum.errors.GeoillumWarning` prints
+as one line ``geoillum CMD: warning: MESSAGE`` when it is issued (every time, never deduplicated).
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+import warnings
 
-from ..errors import GeoillumError
+from ..errors import GeoillumError, GeoillumWarning
 
 #: subcommand name -> module (relative to this package); one list, used for the parser
 SUBCOMMANDS = {
@@ -53,6 +55,25 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", GeoillumWarning)
+        warnings.showwarning = _warning_printer(args.command, warnings.showwarning)
+        return _call(args)
+
+
+def _warning_printer(command: str, fallback):
+    """A ``warnings.showwarning`` that prints a GeoillumWarning as one line on stderr."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, GeoillumWarning):
+            print(f"geoillum {command}: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
+def _call(args) -> int:
     try:
         return int(args.func(args) or 0)
     except GeoillumError as exc:
