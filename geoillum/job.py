@@ -23,7 +23,9 @@ from .errors import DEMError, InputError
 from .plan import RunPlan, make_plan
 from .scene import Scene
 from .timescale import jd_to_iso
-from .job_outputs import GisExports, Previews, Progress, pixel_types, read_back
+from .io import safety
+from .io.part_names import part_name_for_time
+from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
 
 LUX_CHANNELS = ("sun.lux", "moon.lux", "stars.lux", "sky.lux")
 
@@ -39,6 +41,7 @@ class RunSummary:
     wall_s: float = 0.0
     up_to_date: bool = False  #: the output already holds this run (same fingerprint and times)
     tiles: dict | None = None  #: with output.tiles: {"tiles": count, "reused": finished before, "folder"}
+    notes: list = field(default_factory=list)  #: what the file-safety check said (an output replaced)
 
     def text(self) -> str:
         if self.up_to_date:
@@ -46,6 +49,7 @@ class RunSummary:
                     "set output.overwrite: true to recompute")
         lines = [f"geoillum run: {len(self.computed)} timestep(s) computed, {len(self.resumed)} resumed, "
                  f"{self.wall_s:.2f} s"]
+        lines += [f"note: {n}" for n in self.notes]
         if self.skipped:
             lines.append("skipped stages:")
             lines += [f"  {t}  {s}: {r}" for t, s, r in self.skipped]
@@ -158,7 +162,8 @@ def _arc_deg(lat1, lon1, lat2, lon2):
 
 # ------------------------------------------------------------------------------ the job
 def fingerprint(cfg, scene: Scene, dem) -> str:
-    """Hash of everything that changes a timestep's pixels (for safe resume)."""
+    """Hash of everything that changes a timestep's pixels or headers (for safe resume); the
+    config file's path is one of them (every part records it, :mod:`geoillum.io.safety`)."""
     src = cfg.dem if isinstance(cfg.dem, (list, tuple)) else [cfg.dem]
     files = []
     for s in src:
@@ -169,7 +174,7 @@ def fingerprint(cfg, scene: Scene, dem) -> str:
     out = cfg.output
     lattice = [tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS, tiling.HORIZON_BLOCK_ROUND,
                tiling.HORIZON_HALO_MARGIN_CELLS]
-    blob = json.dumps({"scene": scene.nested(), "horizon_lattice": lattice, "dem": files, "bbox": cfg.bbox, "crs": cfg.dem_crs,
+    blob = json.dumps({"config": safety.config_identity(cfg), "scene": scene.nested(), "horizon_lattice": lattice, "dem": files, "bbox": cfg.bbox, "crs": cfg.dem_crs,
                        "shape": list(dem.shape), "pixel": out.pixel_type, "compression": out.compression,
                        "layers": list(out.layers or []), "version": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
@@ -216,6 +221,13 @@ class JobStart:
     common: dict = field(default_factory=dict)  #: attributes of every part: scene, version, fingerprint
     k_norm: object = 1.0
     tiles: object = None  #: the :class:`~geoillum.io.tiles.TileSet` with ``output.tiles``, else None
+    notes: list = field(default_factory=list)  #: what the file-safety check said (replacements)
+    lock: object = None  #: the :class:`~geoillum.io.safety.RunLock` held for the run
+
+    def release(self) -> None:
+        """Release the run's lock (every run calls this when it ends, however it ends)."""
+        if self.lock is not None:
+            self.lock.release()
 
     @property
     def cache(self) -> pathlib.Path:
@@ -243,17 +255,40 @@ def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
     js.georef = Georef.from_dem(dem)
     js.fp = fingerprint(cfg, scene, dem)
     js.out_path = pathlib.Path(out.path)
-    try:
-        js.out_path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        from .errors import OutputError
-
-        raise OutputError(f"output.path: cannot create the folder {str(js.out_path.parent)!r}: {exc.strerror}; "
-                          "choose a writable location") from None
-    js.common = {"geoillum:scene": scene.to_json(), "geoillum:version": __version__, "geoillum:fingerprint": js.fp}
+    targets = output_targets(cfg, js)
+    js.notes = safety.check_targets(cfg, targets, fingerprint=js.fp)  # refuses before any work
+    js.notes += [f"created the output folder {str(f)!r}" for f in safety.prepare_folders(targets)]
+    js.lock = safety.RunLock(cfg).acquire()
+    js.common = {"geoillum:scene": scene.to_json(), "geoillum:version": __version__, "geoillum:fingerprint": js.fp,
+                 safety.OWNER_ATTR: safety.config_identity(cfg)}
     if out.tiles.enabled:
         js.tiles = tile_set(cfg, js)
     return js
+
+
+def output_targets(cfg, js: JobStart) -> list:
+    """Every path this run writes (:mod:`geoillum.io.safety`): the stack or its per-timestep
+    files, the exports, each GeoTIFF and preview PNG."""
+    from .io.exr import file_token_for_part
+
+    out, plan = cfg.output, js.plan
+    stamps = [part_name_for_time(jd_to_iso(tp.jd)) for tp in plan.timesteps]
+    tokens = ["terrain"] + [file_token_for_part(n) for n in stamps]
+    if out.summary.enabled and stamps:
+        tokens.append("summary")
+    pngs = []
+    if out.previews.enabled:
+        want = set(range(len(stamps))) if out.previews.times in (None, "all") else nearest_steps(out.previews.times, plan)
+        pngs = [f"{plan.timesteps[i].time_utc.replace(':', '-')}.png" for i in sorted(want)]
+        if out.previews.contact_sheet and len(pngs) > 1:
+            pngs.append("contact_sheet.png")
+    targets = safety.run_targets(cfg, tuple(tokens), tuple(pngs))
+    if out.geotiff:
+        stem = pathlib.Path(out.path).stem
+        layers = list(dict.fromkeys(_layers(out, plan) + ["total.lux"]))
+        targets += safety.geotiff_targets(out.geotiff, [f"{stem}_{layer}_{file_token_for_part(n)}.tif"
+                                                        for n in stamps for layer in layers])
+    return targets
 
 
 def horizon_block(scene: Scene, geom, ny: int) -> int:
@@ -294,19 +329,27 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
     into the tiles (:class:`geoillum.io.tiles.TiledStackWriter`); a distributed tiled run
     does not come here (:mod:`geoillum.distributed.tiles`: the workers write the tiles).
     """
-    from .io.exr import ExrStackWriter, NightSummary, part_name_for_time
-    from .io.tiles import TiledStackWriter
-
-    stream = stream or sys.stderr
     t0 = time.perf_counter()
     stages = Stages()
-    scene = cfg.scene
     js = start_job(cfg, stages, dry_run=dry_run)
-    dem, geom, plan, eph, jd = js.dem, js.geom, js.plan, js.eph, js.jd
-    summary = RunSummary(plan=plan, stages=stages)
+    summary = RunSummary(plan=js.plan, stages=stages, notes=list(js.notes))
     if dry_run:
         summary.wall_s = time.perf_counter() - t0
         return summary
+    try:
+        return _run_started(cfg, js, summary, stages, t0, backend=backend, progress=progress,
+                            stream=stream or sys.stderr)
+    finally:
+        js.release()
+
+
+def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: float, *, backend, progress, stream):
+    """The body of :func:`run_job` once the job is started (and its outputs locked)."""
+    from .io.exr import ExrStackWriter, NightSummary
+    from .io.tiles import TiledStackWriter
+
+    scene = cfg.scene
+    dem, geom, plan, eph, jd = js.dem, js.geom, js.plan, js.eph, js.jd
     out = cfg.output
     k_norm, georef, fp, out_path, common, tiles = js.k_norm, js.georef, js.fp, js.out_path, js.common, js.tiles
     if tiles is not None and backend is not None:
@@ -327,7 +370,8 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
     night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None
     hours = durations_h(jd)
     gis = GisExports(cfg, georef, terrain, common)
-    previews = Previews(cfg, terrain, dem, plan) if out.previews.enabled else None
+    owner = {k: common[k] for k in (safety.OWNER_ATTR, "geoillum:fingerprint")}
+    previews = Previews(cfg, terrain, dem, plan, owner=owner) if out.previews.enabled else None
     if tiles is not None:
         writer = TiledStackWriter(tiles, overwrite=out.overwrite)
     else:

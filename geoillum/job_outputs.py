@@ -42,6 +42,8 @@ class GisExports:
             self.geotiff_dir = base.with_name(base.stem + "_geotiff") if out.geotiff is True else pathlib.Path(out.geotiff)
             self.geotiff_dir.mkdir(parents=True, exist_ok=True)
         self.georef = georef
+        self.owner = {k: v for k, v in gattrs.items() if k in ("geoillum_config", "geoillum_fingerprint",
+                                                                "geoillum_version")}
         self.stem = base.stem
         self.written = []
 
@@ -62,7 +64,7 @@ class GisExports:
 
             for layer, arr in channels.items():
                 p = self.geotiff_dir / f"{self.stem}_{layer}_{file_token_for_part(name)}.tif"
-                gis.write_geotiff(p, arr, georef=self.georef, tags={"time": name, "layer": layer})
+                gis.write_geotiff(p, arr, georef=self.georef, tags={"time": name, "layer": layer, **self.owner})
                 self.written.append(str(p))
 
     def abort(self):
@@ -78,8 +80,9 @@ class GisExports:
 
 
 class Previews:
-    def __init__(self, cfg, terrain, dem, plan):
+    def __init__(self, cfg, terrain, dem, plan, owner=None):
         self.cfg = cfg
+        self.owner = dict(owner or {})  #: PNG text chunks: geoillum:config, geoillum:fingerprint
         pv = cfg.output.previews
         base = pathlib.Path(cfg.output.path)
         self.dir = base.with_name(base.stem + "_previews")
@@ -109,7 +112,8 @@ class Previews:
         p = self.dir / f"{tp.time_utc.replace(':', '-')}.png"
         render_preview(self.terrain.elevation_m, channels["total.lux"], x=self.x, y=self.y,
                        crs_is_geographic=self.geographic, lat0_deg=self.terrain.centre_lat_deg,
-                       sun_enu=sun, moon_enu=moon, title=title, path=p, vertical_exaggeration=self.exaggeration)
+                       sun_enu=sun, moon_enu=moon, title=title, path=p, vertical_exaggeration=self.exaggeration,
+                       owner=self.owner)
         self.pngs.append(p)
         self.labels.append(tp.time_utc)
 
@@ -118,7 +122,8 @@ class Previews:
 
         out = [str(p) for p in self.pngs]
         if self.contact and len(self.pngs) > 1:
-            out.append(str(contact_sheet(self.pngs, self.dir / "contact_sheet.png", labels=self.labels)))
+            out.append(str(contact_sheet(self.pngs, self.dir / "contact_sheet.png", labels=self.labels,
+                                           owner=self.owner)))
         return out
 
 

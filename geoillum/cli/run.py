@@ -40,7 +40,12 @@ def run(args) -> int:
 def validate(args) -> int:
     from ..config import describe, load_config
 
+    from ..io import safety
+
     cfg = load_config(args.config)
     print(describe(cfg))
+    # the file-safety rule on the paths known without the DEM (a run checks every file it writes)
+    for note in safety.check_targets(cfg, safety.run_targets(cfg)):
+        print(f"note: {note}")
     print(f"{args.config}: OK")
     return 0

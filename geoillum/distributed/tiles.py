@@ -26,14 +26,22 @@ __all__ = ["run_tiles", "TileRun"]
 def run_tiles(cfg, client, *, chunk=None, batch=None, retries=RETRIES, progress=True, stream=None,
               kill_once=None) -> RunSummary:
     """Run a config with ``output.tiles`` on ``client``'s cluster; see the module docstring."""
-    from .. import __version__
-
     stream = stream or sys.stderr
     t0 = time.perf_counter()
     stages = Stages()
     js = start_job(cfg, stages)
+    try:
+        return _run_tiles(cfg, client, js, stages, t0, chunk=chunk, batch=batch, retries=retries,
+                          progress=progress, stream=stream, kill_once=kill_once)
+    finally:
+        js.release()
+
+
+def _run_tiles(cfg, client, js, stages, t0, *, chunk, batch, retries, progress, stream, kill_once) -> RunSummary:
+    from .. import __version__
+
     tiles = js.tiles
-    summary = RunSummary(plan=js.plan, stages=stages)
+    summary = RunSummary(plan=js.plan, stages=stages, notes=list(js.notes))
     if chunk is not None and int(chunk) != tiles.side:
         raise InputError(f"chunk={chunk}: with output.tiles the chunks are the tiles ({tiles.side} cells); "
                          "set output.tiles.side_cells instead")

@@ -15,6 +15,8 @@ TERRAIN_PART = "terrain"
 SUMMARY_PART = "summary"
 #: the attribute the single-part files also carry, so a part keeps its name in any layout
 PART_ATTR = "geoillum:part"
+#: the config file an output was written for (the file-safety rule, :mod:`geoillum.io.safety`)
+OWNER_ATTR = "geoillum:config"
 
 
 def part_name_for_time(time) -> str:

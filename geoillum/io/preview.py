@@ -43,7 +43,7 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
-from .preview_sheet import _atomic_save, _font_file, animated_gif, contact_sheet
+from .preview_sheet import _atomic_save, _font_file, animated_gif, contact_sheet, png_info
 from .preview_stack import parse_time_utc, preview_stack, select_times
 
 __all__ = ["render_preview", "enu_from_altaz", "stride_for", "log_lux", "auto_clim", "contact_sheet",
@@ -74,11 +74,11 @@ CAMERA_ZOOM = 1.25
 # --------------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------------
-def _save_png(img: np.ndarray, path) -> pathlib.Path:
+def _save_png(img: np.ndarray, path, owner=None) -> pathlib.Path:
     from PIL import Image
 
     im = Image.fromarray(np.ascontiguousarray(img))
-    return _atomic_save(path, lambda tmp: im.save(tmp, format="PNG", optimize=False))
+    return _atomic_save(path, lambda tmp: im.save(tmp, format="PNG", optimize=False, pnginfo=png_info(owner)))
 
 
 def enu_from_altaz(altitude_deg, azimuth_deg) -> tuple[float, float, float] | None:
@@ -165,7 +165,7 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
                    title: str, path, vertical_exaggeration: float = 2.0,
                    window_size=(1280, 960), max_cells: int = 400_000,
                    clim: tuple[float, float] | None = None,
-                   lux_floor: float = LUX_FLOOR) -> pathlib.Path:
+                   lux_floor: float = LUX_FLOOR, owner=None) -> pathlib.Path:
     """Render one offscreen 3-D preview of illuminated terrain to a PNG.
 
     Parameters
@@ -186,6 +186,7 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
     clim : (lo, hi) or None — colour range in log10 lux; None = this frame's range.  Pass
         one range for all frames of a run so their colours compare.
     lux_floor : float — illuminance floor before log10 [lux]
+    owner : mapping, optional — the run's ownership record, stored as PNG text chunks
 
     Returns
     -------
@@ -334,4 +335,4 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
         img = p.screenshot(return_img=True, transparent_background=False)
     finally:
         p.close()
-    return _save_png(img, path)
+    return _save_png(img, path, owner)

@@ -14,6 +14,21 @@ from ..errors import InputError, OutputError
 __all__ = ["contact_sheet", "animated_gif"]
 
 
+def png_info(owner=None):
+    """PNG text chunks of every geoillum picture: ``geoillum:version`` and the run's ownership
+    record (``geoillum:config``, ``geoillum:fingerprint``: :mod:`geoillum.io.safety`)."""
+    from PIL.PngImagePlugin import PngInfo
+
+    from .. import __version__
+
+    info = PngInfo()
+    info.add_text("Software", f"geoillum {__version__}")
+    info.add_text("geoillum:version", __version__)
+    for k, v in (owner or {}).items():
+        info.add_text(str(k), str(v))
+    return info
+
+
 def _atomic_save(path, save) -> pathlib.Path:
     """Create ``path``'s folder if needed, then ``save(tmp)`` through :func:`atomic_path`."""
     from .atomic import atomic_path
@@ -61,7 +76,7 @@ def _load_rgb(pngs):
 
 def contact_sheet(pngs: Sequence, path, *, columns: int | None = None,
                   labels: Sequence[str] | None = None, label: Sequence[str] | None = None,
-                  scale: float = 1.0, background=(86, 99, 122)) -> pathlib.Path:
+                  scale: float = 1.0, background=(86, 99, 122), owner=None) -> pathlib.Path:
     """Tile pictures into one PNG, row by row.
 
     Parameters
@@ -120,7 +135,7 @@ def contact_sheet(pngs: Sequence, path, *, columns: int | None = None,
             box = draw.textbbox(xy, text, font=font)
             draw.rectangle((box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad), fill=(0, 0, 0))
             draw.text(xy, text, fill=(255, 255, 255), font=font)
-    return _atomic_save(path, lambda tmp: sheet.save(tmp, format="PNG"))
+    return _atomic_save(path, lambda tmp: sheet.save(tmp, format="PNG", pnginfo=png_info(owner)))
 
 
 def animated_gif(pngs: Sequence, path, fps: float = 2.0, *, scale: float = 1.0) -> pathlib.Path:
@@ -135,6 +150,8 @@ def animated_gif(pngs: Sequence, path, fps: float = 2.0, *, scale: float = 1.0) 
     """
     from PIL import Image
 
+    from .. import __version__
+
     if not (fps > 0):
         raise InputError(f"fps must be > 0, got {fps!r}")
     ims = _load_rgb(list(pngs))
@@ -145,4 +162,4 @@ def animated_gif(pngs: Sequence, path, fps: float = 2.0, *, scale: float = 1.0) 
     duration = int(round(1000.0 / fps))
     return _atomic_save(path, lambda tmp: frames[0].save(
         tmp, format="GIF", save_all=True, append_images=frames[1:], duration=duration,
-        loop=0, disposal=1))
+        loop=0, disposal=1, comment=f"geoillum {__version__}".encode()))

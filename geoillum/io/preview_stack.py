@@ -205,6 +205,7 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
             lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
     lo, hi = auto_clim(np.array([lo, hi]) if np.isfinite([lo, hi]).all() else np.array([]))
 
+    _check_picture_paths(out_dir, stem, [_fmt_time(st[i]) for i in idx], gif, stack=stack)
     pngs, labels = [], []
     for i in idx:
         lux = frame(i)
@@ -219,7 +220,7 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
         if moon_alt is not None:
             parts.append(f"Moon alt {moon_alt:+.1f}°")
         title = "  \u00b7  ".join(parts)
-        fname = f"{stem}_{tstr.replace('-', '').replace(':', '')}.png"
+        fname = _png_name(stem, tstr)
         pngs.append(render_preview(
             elev, lux, x=x, y=y, crs_is_geographic=geo, lat0_deg=lat0,
             sun_enu=enu_from_altaz(sun_alt, sun_az), moon_enu=enu_from_altaz(moon_alt, moon_az),
@@ -234,3 +235,22 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
             out.append(animated_gif(pngs, out_dir / f"{stem}_animation.gif", fps=2,
                                     scale=sheet_scale))
     return out
+
+
+def _png_name(stem: str, tstr: str) -> str:
+    return f"{stem}_{tstr.replace('-', '').replace(':', '')}.png"
+
+
+def _check_picture_paths(out_dir, stem, tstrs, gif, *, stack) -> None:
+    """The file-safety rule for ``geoillum preview``: refuse to replace a file that is not a
+    geoillum picture (or is the stack itself), before anything is rendered."""
+    from .safety import Target, check_foreign
+
+    names = [(_png_name(stem, t), "png") for t in tstrs]
+    if len(tstrs) > 1:
+        names.append((f"{stem}_contact_sheet.png", "png"))
+        if gif:
+            names.append((f"{stem}_animation.gif", "gif"))
+    targets = [Target("--out", out_dir, "folder")] + [Target("--out", out_dir / n, k) for n, k in names]
+    inputs = [] if not isinstance(stack, (str, pathlib.Path)) else [("the stack", pathlib.Path(stack))]
+    check_foreign(targets, inputs)

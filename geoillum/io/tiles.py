@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import InputError, OutputError
 from .atomic import atomic_path
 from .georef import Georef
-from .part_names import SUMMARY_PART, TERRAIN_PART
+from .part_names import OWNER_ATTR, SUMMARY_PART, TERRAIN_PART
 
 __all__ = ["TileSet", "TileStack", "TiledStackWriter", "tiles_folder", "tile_name", "read_manifest", "open_mosaic",
            "MANIFEST", "TILE_ATTR", "FORMAT"]
@@ -151,6 +151,7 @@ class TileSet:
         timesteps = [p for p in self.parts if time_from_part_name(p) is not None]
         doc = {
             "format": FORMAT,
+            "config": self.attributes.get(OWNER_ATTR),
             "stack": None if stack_path is None else str(stack_path),
             "version": version,
             "fingerprint": self.fingerprint,
@@ -170,9 +171,17 @@ class TileSet:
             tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         keep = {s.path.name for s in stacks}
         for f in pathlib.Path(self.folder).iterdir():
-            if _TILE_FILE.fullmatch(f.name) and f.name not in keep:
-                f.unlink()  # a tile of an earlier run on another lattice: not in the manifest
+            if _TILE_FILE.fullmatch(f.name) and f.name not in keep and self._own(f):
+                f.unlink()  # a tile of an earlier run of this config on another lattice
         return self.manifest_path
+
+
+    def _own(self, path) -> bool:
+        """True when ``path`` is a tile EXR geoillum wrote for this run's config (file-safety rule)."""
+        from .safety import Target, owner_of
+
+        own = owner_of(Target("output.tiles", pathlib.Path(path), "exr"))
+        return own.geoillum and own.config == self.attributes.get(OWNER_ATTR)
 
 
 class TileStack:

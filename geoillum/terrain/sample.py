@@ -7,6 +7,8 @@ are stored reversed (``ymin`` holds the northern edge); the edges are cell edges
 """
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 import xarray as xr
 
@@ -17,6 +19,15 @@ BUILTIN = ("builtin:jacksboro",)
 
 def is_builtin(spec) -> bool:
     return isinstance(spec, str) and spec.startswith("builtin:")
+
+
+def builtin_path(spec: str) -> str:
+    """The file behind a built-in DEM (what a run reads, so that no output may replace it)."""
+    if spec != "builtin:jacksboro":
+        raise DEMError(f"unknown built-in DEM {spec!r}; available: {', '.join(BUILTIN)}")
+    import matplotlib
+
+    return str(pathlib.Path(matplotlib.get_data_path()) / "sample_data" / "jacksboro_fault_dem.npz")
 
 
 def open_builtin(spec: str) -> xr.DataArray:
