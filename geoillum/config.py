@@ -39,6 +39,7 @@ from .errors import ConfigError, InputError
 from .models import defaults_for
 from .scene import Scene, scene_from_model
 from .timescale import jd_to_iso, parse_instant
+from .userfiles import read_text
 
 __all__ = ["load_config", "validate_mapping", "RunConfig", "OutputConfig", "PreviewsConfig", "SummaryConfig",
            "TilesConfig",
@@ -170,12 +171,7 @@ def load_config(path: str | os.PathLike, *, check_files: bool = True) -> RunConf
     ConfigError — with ``problems``: every problem, ``dotted.key (line N): message``.
     """
     p = pathlib.Path(os.path.abspath(os.path.expanduser(os.fspath(path))))
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{str(p)!r}: no such config file; check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{str(p)!r}: cannot read the config file: {exc}") from None
+    text = read_text(p, what="config", kind="config file", error=ConfigError)
     data, lines, dup = parse_yaml(text, source=str(p))
     return _build(data, p.parent, check_files, lines, dup, str(p), p)
 

@@ -2,7 +2,8 @@
 
 Each subcommand lives in its own module with two functions, ``add_parser(subparsers)`` and
 ``run(args) -> int``.  User errors (:class:`geoillum.errors.GeoillumError`) print one message
-and exit with code 2, without a traceback; a :class:`geoillum.errors.GeoillumWarning` prints
+and exit with code 2, without a traceback; any other exception is a bug: its traceback and a
+line asking for a report, exit code 1; a :class:`geoillum.errors.GeoillumWarning` prints
 as one line ``geoillum CMD: warning: MESSAGE`` when it is issued (every time, never deduplicated).
 """
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 import warnings
 
 from ..errors import GeoillumError, GeoillumWarning
+from .signals import exit_code, terminate_as_interrupt
 
 #: subcommand name -> module (relative to this package); one list, used for the parser
 SUBCOMMANDS = {
@@ -55,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), terminate_as_interrupt():  # SIGTERM/SIGHUP unwind like Ctrl-C
         warnings.simplefilter("always", GeoillumWarning)
         warnings.showwarning = _warning_printer(args.command, warnings.showwarning)
         return _call(args)
@@ -79,10 +81,24 @@ def _call(args) -> int:
     except GeoillumError as exc:
         print(f"geoillum {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (.signals.Terminated)
         print(f"geoillum {args.command}: interrupted; complete outputs were kept, rerun to resume",
               file=sys.stderr)
-        return 130
+        return exit_code(exc)
+    except Exception:  # not a user mistake: a bug, shown in full
+        return _report_bug(args.command)
+
+
+def _report_bug(command: str) -> int:
+    """Print the traceback and how to report it; exit code 1 (2 is for user mistakes)."""
+    import traceback
+
+    from .. import __version__
+
+    traceback.print_exc()
+    print(f"geoillum {command}: this is a bug in geoillum {__version__}; please report it with the "
+          "command line and the traceback above", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

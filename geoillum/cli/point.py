@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import math
 import sys
@@ -49,13 +50,12 @@ def _parse_options(pairs):
 def _read_csv(path):
     from ..timescale import parse_instant
 
-    try:
-        fh = open(path, newline="")
-    except OSError as exc:
-        raise InputError(f"--csv: cannot open {path!r}: {exc.strerror}") from None
+    from ..userfiles import read_text
+
+    text = read_text(path, what="--csv", kind="CSV file")
     jd, lat, lon, el = [], [], [], []
-    with fh:
-        reader = csv.DictReader(fh)
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
         cols = [c.strip() for c in (reader.fieldnames or [])]
         missing = [c for c in ("time", "lat", "lon") if c not in cols]
         if missing:
@@ -77,6 +77,9 @@ def _read_csv(path):
                     raise InputError(f"--csv {path}, line {i}, column {col!r}: not a number: {val!r}") from None
             if not -90.0 <= lat[-1] <= 90.0:
                 raise InputError(f"--csv {path}, line {i}, column 'lat': must be within [-90, 90], got {lat[-1]}")
+    except csv.Error as exc:
+        raise InputError(f"--csv {path}, line {reader.line_num}: not a CSV row ({exc}); the file must be "
+                         "text with columns time,lat,lon[,elevation_m]") from None
     if not jd:
         raise InputError(f"--csv {path}: no data rows")
     return np.array(jd), np.array(lat), np.array(lon), np.array(el)

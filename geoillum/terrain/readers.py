@@ -22,6 +22,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import DEMError, InputError
+from ..userfiles import special_kind
 
 #: vertical unit spellings (lower case) -> metres per unit
 VERTICAL_UNITS_M = {
@@ -102,6 +103,10 @@ def read_one(path: str, *, crs=None) -> xr.DataArray:
         return read_xarray(p, crs=crs)
     if p.is_dir():
         raise DEMError(f"{str(p)!r} is a folder, not a DEM; pass a file, a list or a glob")
+    special = special_kind(p)
+    if special:
+        raise DEMError(f"{str(p)!r} is {special}, not a DEM file (GDAL reads a DEM with random access); "
+                       "save it to a file and pass that")
     return _read_rasterio(p, crs=crs)
 
 
