@@ -67,8 +67,10 @@ def _assert_identical(a_path, b_path):
     bad = [k for k in a if not np.array_equal(a[k].view(np.uint32) if a[k].dtype == np.float32 else a[k],
                                               b[k].view(np.uint32) if b[k].dtype == np.float32 else b[k])]
     assert not bad, f"layers differ: {bad}"
-    aa.pop("source"), ba.pop("source")  # the stack's own path
-    assert aa == ba  # same scene, version, fingerprint, per-part headers
+    # the stack's own path, and its config file's (which the fingerprint covers): one config per run here
+    for k in ("source", "config", "fingerprint"):
+        aa.pop(k), ba.pop(k)
+    assert aa == ba  # same scene, version, per-part headers
     return a
 
 
