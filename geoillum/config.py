@@ -202,7 +202,7 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
     pv = o.previews
     previews = PreviewsConfig(enabled=pv) if isinstance(pv, bool) else PreviewsConfig(
         enabled=pv.enabled, times=pv.times if isinstance(pv.times, str) else
-        tuple(jd_to_iso(parse_instant(t)) for t in pv.times),
+        tuple(jd_to_iso(parse_instant(t, warn=False)) for t in pv.times),
         vertical_exaggeration=pv.vertical_exaggeration, contact_sheet=pv.contact_sheet)
     sm = o.summary
     summary = SummaryConfig(enabled=sm) if isinstance(sm, bool) else SummaryConfig(

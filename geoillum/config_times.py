@@ -23,7 +23,6 @@ The pydantic models here are part of :mod:`geoillum.config`'s model; their valid
 from __future__ import annotations
 
 import datetime as _dt
-import re
 from typing import Annotated, Any, Optional, Union
 
 import numpy as np
@@ -71,10 +70,11 @@ def timezone_offset_h(timezone: str | None, local: _dt.datetime) -> float:
     if timezone is None:
         return 0.0
     tz = str(timezone).strip()
-    m = re.fullmatch(r"([+-])(\d{2}):?(\d{2})?", tz)
-    if m:
-        sign = -1.0 if m[1] == "-" else 1.0
-        return sign * (int(m[2]) + int(m[3] or 0) / 60.0)
+    if tz[:1] in ("+", "-"):
+        try:
+            return ts.parse_utc_offset_h(tz)
+        except InputError as exc:
+            raise InputError(f"time zone {tz!r}: {exc}") from None
     if tz.upper() in ("UTC", "Z", "GMT"):
         return 0.0
     import zoneinfo
@@ -89,7 +89,7 @@ def timezone_offset_h(timezone: str | None, local: _dt.datetime) -> float:
 
 def instant_jd(text: str, timezone: str | None = None, *, what: str = "time") -> float:
     """Julian date (UT) of an ISO 8601 instant; ``timezone`` applies when it has no offset [d]."""
-    jd = ts.parse_instant(text, what=what)
+    jd = ts.parse_instant(text, what=what, warn=False)  # warned once, by the field's validator
     if timezone is None or has_offset(text):
         return jd
     # parse_instant read the wall time as UTC; shift by the zone's offset at that wall time
@@ -101,10 +101,9 @@ def instant_jd(text: str, timezone: str | None = None, *, what: str = "time") ->
 
 def _check_instant(v: str) -> str:
     try:
-        ts.parse_instant(v)
-    except InputError:
-        raise config_problem(f"cannot parse {v!r} as an ISO 8601 time; write e.g. 2026-12-24T22:00:00Z "
-                             "or 2026-12-24T23:00:00+01:00") from None
+        ts.parse_instant(v, what=None)  # the one parser: the same message as `geoillum point --time`
+    except InputError as exc:
+        raise config_problem(str(exc)) from None
     return v
 
 
@@ -162,6 +161,7 @@ class TimesRange(pydantic.BaseModel):
         if n > MAX_TIMESTEPS:
             raise config_problem(f"step {self.step!r} gives {int(n)} timesteps (more than {MAX_TIMESTEPS}); "
                                  "use a longer step or a shorter range", sub=("step",))
+        _warn_unvalidated([j0, j1], "times", counted=False)
         return self
 
 
@@ -174,17 +174,32 @@ class TimesNight(pydantic.BaseModel):
     step: Step = "30min"
     timezone: TimeZone = None
 
+    @pydantic.model_validator(mode="after")
+    def _date_validated(self):
+        date = _dt.date.fromisoformat(str(self.night_of).strip())
+        _warn_unvalidated([float(ts.julian_date(date.year, date.month, date.day, 12))], "times.night_of",
+                         counted=False)
+        return self
+
+
+def _warn_unvalidated(jd, what: str, *, counted: bool = True) -> None:
+    """One warning per times section whose instants leave the validated 1950–2050."""
+    from .ephemeris import warn_unvalidated_dates
+
+    warn_unvalidated_dates(jd, what=what, counted=counted)
+
 
 def _check_list(v: list) -> list:
     if not v:
         raise config_problem("the list of times is empty; give at least one ISO 8601 instant")
     seen: dict[float, int] = {}
     for i, text in enumerate(v):
-        jd = round(ts.parse_instant(text) * 86400.0 * 1000.0)  # to the millisecond
+        jd = round(ts.parse_instant(text, warn=False) * 86400.0 * 1000.0)  # to the millisecond
         if jd in seen:
             raise config_problem(f"{text!r} is the same instant as times.{seen[jd]} ({v[seen[jd]]!r}); "
                                  "remove the duplicate", sub=(str(i),))
         seen[jd] = i
+    _warn_unvalidated([k / 86400e3 for k in seen], "times")
     return v
 
 
@@ -276,7 +291,7 @@ def resolve_times(spec, latitude_deg: float | None = None, longitude_deg: float 
     The place (the tile centre [deg]) is needed only for ``night_of``.  Raises :class:`InputError`.
     """
     if isinstance(spec, (list, tuple)):
-        return np.array([ts.parse_instant(t) for t in spec], dtype=np.float64)
+        return np.array([ts.parse_instant(t, warn=False) for t in spec], dtype=np.float64)
     if isinstance(spec, TimesRange):
         j0, j1 = instant_jd(spec.start, spec.timezone), instant_jd(spec.end, spec.timezone)
         return ts.jd_range(j0, j1, ts.parse_step_seconds(spec.step))

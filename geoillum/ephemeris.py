@@ -125,3 +125,29 @@ def local_sky(eph: Ephemeris, latitude_deg, longitude_deg, elevation_m=0.0, *,
         moon=source_direction(eph, "moon", latitude_deg, longitude_deg, elevation_m, parallax=parallax,
                               refraction=refraction),
     )
+
+
+# --------------------------------------------------------------------------- validated range
+#: the years of the DE421 validation (README "Validation"): [1950-01-01, 2051-01-01) UT
+VALIDATED_JD = (2433282.5, 2469807.5 + 365.0)
+#: what tests/test_user_mistakes.py measures against ERFA (epv00, moon98) at TT: max great-circle
+#: error of the geocentric apparent direction [deg], Sun and Moon, over years 1600-2500 and around year 0
+FAR_ERROR_DEG = {"1600-2500": (0.02, 0.22), "year 0": (0.12, 1.2)}
+
+
+def warn_unvalidated_dates(jd, *, what: str = "times", counted: bool = True) -> None:
+    """One warning when any Julian date (UT) [d] lies outside the validated 1950–2050, with what is known there."""
+    from .errors import warn
+    from .timescale import jd_to_iso
+
+    jd = np.asarray(jd, dtype=np.float64).ravel()
+    lo, hi = VALIDATED_JD
+    outside = jd[(jd < lo) | (jd >= hi)]
+    if outside.size == 0:
+        return
+    near, far = FAR_ERROR_DEG["1600-2500"], FAR_ERROR_DEG["year 0"]
+    count = f" ({outside.size} of {jd.size} times)" if counted and jd.size > 1 else ""
+    extreme = outside.min() if outside.min() < lo else outside.max()
+    warn(f"{what}: {jd_to_iso(extreme)}{count} is outside 1950–2050, where the Sun and Moon were validated "
+         f"against DE421 (p99 0.014° and 0.14°); against ERFA they stay within {near[0]}° / {near[1]}° over "
+         f"1600–2500 and drift farther out ({far[0]}° / {far[1]}° around year 0), and ΔT is extrapolated there")

@@ -11,8 +11,8 @@ import numpy as np
 import xarray as xr
 
 from . import chain
-from .ephemeris import compute_ephemeris, local_sky
-from .errors import InputError
+from .ephemeris import compute_ephemeris, local_sky, warn_unvalidated_dates
+from .errors import InputError, warn
 from .moon import bright_limb_side
 from .scene import Scene, resolve_scene
 from .timescale import datetime64_to_jd, datetime_to_jd, jd_to_datetime64, jd_to_iso, parse_instant
@@ -54,11 +54,36 @@ def _check_places(lat, lon, elev):
     if not np.all(np.isfinite(lat)) or np.any(np.abs(lat) > 90.0):
         bad = lat[~(np.abs(lat) <= 90.0)].ravel()[0]
         raise InputError(f"latitude must be within [-90, 90] degrees, got {bad!r}")
-    if not np.all(np.isfinite(lon)):
-        raise InputError("longitude must be a finite number of degrees (east positive)")
+    lon = east_longitude_deg(lon, what="longitude")
     if not np.all(np.isfinite(elev)) or np.any(elev < -12000) or np.any(elev > 100000):
         raise InputError("elevation_m must be a finite height in metres within [-12000, 100000]")
     return lat, lon, elev
+
+
+def check_longitude_deg(lon, *, what: str = "longitude") -> None:
+    """Refuse a longitude outside [-180, 360] [deg] (InputError naming ``what`` and the value)."""
+    lon = np.asarray(lon, dtype=np.float64)
+    bad = ~((lon >= -180.0) & (lon <= 360.0))  # NaN is bad too
+    if np.any(bad):
+        raise InputError(f"{what} must be an east longitude within [-180, 180] (or 0..360), got "
+                         f"{float(lon[bad].ravel()[0])!r}; check the value and its sign")
+
+
+def east_longitude_deg(lon, *, what: str = "longitude") -> np.ndarray:
+    """Longitudes [deg] in [-180, 180]: (180, 360] is read in the 0–360° convention, with one warning.
+
+    Raises :class:`InputError` outside [-180, 360] (see :func:`check_longitude_deg`).
+    """
+    lon = np.asarray(lon, dtype=np.float64)
+    check_longitude_deg(lon, what=what)
+    east = lon > 180.0
+    if not np.any(east):
+        return lon
+    first = float(lon[east].ravel()[0])
+    more = int(np.count_nonzero(east)) - 1
+    warn(f"{what} {first:g} read as {first - 360.0:g} (0–360° convention)"
+         + (f", and {more} more value(s) above 180 likewise" if more else ""))
+    return np.where(east, lon - 360.0, lon)
 
 
 def evaluate(scene: Scene, jd, lat, lon, elev):
@@ -121,12 +146,20 @@ def illuminate_point(times, lat, lon, *, elevation_m=0.0, preset: str = "undeger
     xarray.Dataset with one variable per key of :data:`POINT_KEYS` (degrees, lux, km, au),
     along dim ``time`` when the place is a scalar, ``sample`` otherwise.
     """
+    jd = to_julian_dates(times)
+    warn_unvalidated_dates(jd, what="times")
+    return illuminate_jd(jd, lat, lon, elevation_m=elevation_m, preset=preset, options=options)
+
+
+def illuminate_jd(jd, lat, lon, *, elevation_m=0.0, preset: str = "undeger2009", options=None) -> xr.Dataset:
+    """:func:`illuminate_point` at float64 Julian dates (UT) [d], without the date-range warning
+    (a caller that computes in chunks warns once for all of them)."""
     from .models import PRESETS
 
     if preset not in PRESETS:
         raise InputError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
     scene = resolve_scene(preset, options or {})
-    jd = to_julian_dates(times)
+    jd = np.asarray(jd, dtype=np.float64)
     lat, lon, elev = _check_places(lat, lon, elevation_m)
     scalar_place = lat.ndim == 0 and lon.ndim == 0 and elev.ndim == 0
     jd, lat, lon, elev = np.broadcast_arrays(jd, lat, lon, elev)

@@ -167,38 +167,67 @@ _ISO = re.compile(
 )
 
 
-def parse_instant(text: str, *, what: str = "time") -> float:
+MIN_YEAR, MAX_YEAR = -4712, 9999  #: years an instant may have: from Julian day 0 to four digits
+UTC_OFFSET_RANGE_H = (-12.0, 14.0)  #: the UTC offsets in use (Baker Island ... Kiribati) [h]
+
+
+def parse_instant(text: str, *, what: str | None = "time", warn: bool = True) -> float:
     """Parse an ISO 8601 instant (UTC unless an offset is given) into a Julian date (UT) [d].
 
     Dates before 1582-10-15 are read in the Julian calendar, as in Algorithm 1.  A time
-    without an offset is UTC.  Raises :class:`InputError` naming ``what`` on a bad string.
+    without an offset is UTC.  Every caller gets the same message for the same bad text:
+    ``WHAT: cannot parse TEXT: REASON`` (:class:`InputError`; no prefix when ``what`` is
+    empty).  A leap second ``23:59:60`` is read as the next minute's ``:00`` (the model's UT
+    has no leap seconds), with a warning unless ``warn`` is False.
     """
-    m = _ISO.match(str(text))
-    if not m:
-        raise InputError(
-            f"{what}: cannot parse {text!r} as an ISO 8601 time; write e.g. 2026-12-24T22:00:00Z "
-            "or 2026-12-24T23:00:00+01:00"
-        )
-    y, mo, d = int(m["y"]), int(m["mo"]), int(m["d"])
-    hh = int(m["h"] or 0)
-    mi = int(m["mi"] or 0)
-    ss = float(m["s"] or 0.0)
-    if not (1 <= mo <= 12) or hh > 24 or (hh == 24 and (mi or ss)) or mi > 59 or ss >= 61:
-        raise InputError(f"{what}: {text!r} is not a valid date and time")
-    if not (1 <= d <= _days_in_month(y, mo)):
-        raise InputError(f"{what}: {text!r} is not a real date ({y:04d}-{mo:02d} has "
-                         f"{_days_in_month(y, mo)} days)")
-    off_h = 0.0
-    tz = m["tz"]
-    if tz and tz not in ("Z", "z", "UTC"):
-        sign = -1.0 if tz[0] == "-" else 1.0
-        digits = tz[1:].replace(":", "")
-        off_h = sign * (int(digits[:2]) + (int(digits[2:4]) if len(digits) > 2 else 0) / 60.0)
     try:
-        jd = julian_date(y, mo, d, hh, mi, ss)
+        jd, leap = _instant_jd(str(text))
     except InputError as exc:
-        raise InputError(f"{what}: {text!r}: {exc}") from None
-    return float(jd - off_h / 24.0)
+        raise InputError(f"{_prefix(what)}cannot parse {text!r}: {exc}") from None
+    if leap and warn:
+        from .errors import warn as _warn
+
+        _warn(f"{_prefix(what)}{text!r} has second 60 (a leap second), read as {jd_to_iso(jd)}: "
+              "the model's UT has no leap seconds")
+    return jd
+
+
+def _prefix(what: str | None) -> str:
+    return f"{what}: " if what else ""
+
+
+def _instant_jd(text: str) -> tuple[float, bool]:
+    """(Julian date, is a leap second) of an ISO 8601 instant; InputError(reason) when bad."""
+    m = _ISO.match(text)
+    if not m:
+        raise InputError("not an ISO 8601 time; write e.g. 2026-12-24T22:00:00Z or 2026-12-24T23:00:00+01:00")
+    y, mo, d = int(m["y"]), int(m["mo"]), int(m["d"])
+    hh, mi, ss = int(m["h"] or 0), int(m["mi"] or 0), float(m["s"] or 0.0)
+    if not MIN_YEAR <= y <= MAX_YEAR:
+        raise InputError(f"year {y} is outside {MIN_YEAR}..{MAX_YEAR}, the years geoillum reads "
+                         "(from Julian day 0 to four digits); pick a date within them")
+    for name, value, ok in (("month", mo, 1 <= mo <= 12), ("hour", hh, hh < 24 or (hh == 24 and not (mi or ss))),
+                            ("minute", mi, mi <= 59), ("second", m["s"], ss < 61)):
+        if not ok:
+            raise InputError(f"not a real date and time ({name} {value} does not exist); check the digits")
+    if not (1 <= d <= _days_in_month(y, mo)):
+        raise InputError(f"not a real date ({y:04d}-{mo:02d} has {_days_in_month(y, mo)} days)")
+    off_h = 0.0 if m["tz"] in (None, "Z", "z", "UTC") else parse_utc_offset_h(m["tz"])
+    jd = julian_date(y, mo, d, hh, mi, ss)
+    return float(jd - off_h / 24.0), ss >= 60.0
+
+
+def parse_utc_offset_h(text: str) -> float:
+    """A UTC offset ``+hh:mm``, ``+hhmm`` or ``+hh`` in hours; InputError(reason) outside the offsets in use."""
+    m = re.fullmatch(r"\s*([+-])(\d{2}):?(\d{2})?\s*", str(text))
+    if not m or int(m[3] or 0) > 59:
+        raise InputError(f"{text!r} is not a UTC offset; write e.g. +01:00 or -05:30")
+    off_h = (-1.0 if m[1] == "-" else 1.0) * (int(m[2]) + int(m[3] or 0) / 60.0)
+    lo, hi = UTC_OFFSET_RANGE_H
+    if not lo <= off_h <= hi:
+        raise InputError(f"UTC offset {text.strip()} is not in use: UTC offsets in use lie within "
+                         "−12:00…+14:00; check the sign and the digits")
+    return off_h
 
 
 def _days_in_month(y: int, m: int) -> int:

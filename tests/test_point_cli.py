@@ -93,7 +93,7 @@ def test_csv_file(capsys, tmp_path):
     f.write_text("time,lat,lon,elevation_m\n"
                  "2026-12-24T22:00:00Z,45.5,7.25,1200\n"
                  "2026-12-25T06:00:00+01:00,-89.9,-179.5,\n"
-                 "1600-03-01T12:00:00Z,0,540,0\n")
+                 "1600-03-01T12:00:00Z,0,180,0\n")
     rc, out, err = run_cli(capsys, ["point", "--csv", str(f), "--json"])
     assert rc == 0, err
     rows = json_rows(out)

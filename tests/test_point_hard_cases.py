@@ -234,7 +234,7 @@ def test_dates_in_1600_and_2500(when):
 # --------------------------------------------------------------------------- float32
 def test_float32_places_are_promoted():
     lat32 = np.array([-89.99, -12.3456, 0.0, 45.1, 89.99], dtype=np.float32)
-    lon32 = np.array([-179.9, 0.001, 123.456, -540.0, 359.9], dtype=np.float32)
+    lon32 = np.array([-179.9, 0.001, 123.456, -180.0, 359.9], dtype=np.float32)
     t = "2026-03-20T18:00:00Z"
     a = illuminate_point(t, lat32, lon32)
     b = illuminate_point(t, lat32.astype(np.float64), lon32.astype(np.float64))

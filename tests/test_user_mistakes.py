@@ -130,3 +130,160 @@ def test_config_that_is_a_folder_or_binary_is_refused(capsys, tmp_path, kind):
         needle = "not a text config file"
     for command in ("validate", "run"):
         refused(capsys, [command, path], str(path), needle)
+
+
+# --------------------------------------------------------------------------- 2. no silent acceptance
+PLACE = ["--lat", "46.5", "--lon", "8.0"]
+T0 = ["--time", "2026-06-21T10:00:00Z"]
+
+
+def write_config(tmp_path, times: str, *, extra: str = "", name: str = "run.yaml"):
+    """A small valid config (builtin DEM) with ``times`` (YAML, one line) and ``extra`` lines."""
+    path = tmp_path / name
+    path.write_text(f"dem: builtin:jacksboro\ntimes: {times}\n{extra}output:\n  path: {tmp_path / 'out.exr'}\n")
+    return path
+
+
+@pytest.mark.parametrize("lon", ["400", "-200", "360.5", "-180.01", "nan"])
+def test_longitude_outside_minus_180_to_360_is_refused(capsys, lon):
+    refused(capsys, ["point", "--lat", "46.5", f"--lon={lon}", *T0], "--lon", "[-180, 180]")
+
+
+def test_longitude_above_180_is_read_in_the_0_360_convention_with_a_warning(capsys):
+    rc, out, err = run_cli(capsys, ["point", "--lat", "46.5", "--lon", "190", *T0, "--json"])
+    assert rc == 0
+    assert warning_lines(err, "point") == ["geoillum point: warning: --lon 190 read as -170 (0–360° convention)"]
+    rc, want, _ = run_cli(capsys, ["point", "--lat", "46.5", "--lon", "-170", *T0, "--json"])
+    assert out == want
+
+
+def test_longitude_exactly_180_and_minus_180_are_silent(capsys):
+    for lon in ("180", "-180"):
+        rc, _, err = run_cli(capsys, ["point", "--lat", "46.5", f"--lon={lon}", *T0])
+        assert rc == 0 and err == ""
+
+
+def test_csv_longitudes_follow_the_same_rule(capsys, tmp_path):
+    good = tmp_path / "good.csv"
+    good.write_text("time,lat,lon\n2026-06-21T10:00Z,46,190\n2026-06-21T10:00Z,46,350\n2026-06-21T10:00Z,46,8\n")
+    rc, out, err = run_cli(capsys, ["point", "--csv", good, "--json"])
+    assert rc == 0 and len(out.splitlines()) == 3
+    (line,) = warning_lines(err, "point")  # one warning for the file, not one per row
+    assert "column 'lon'" in line and "190 read as -170" in line and "1 more" in line
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,lat,lon\n2026-06-21T10:00Z,46,8\n2026-06-21T10:00Z,46,400\n")
+    refused(capsys, ["point", "--csv", bad], str(bad), "line 3", "column 'lon'", "400")
+
+
+def test_api_longitudes_follow_the_same_rule():
+    from geoillum.errors import InputError
+
+    with pytest.raises(InputError, match=r"longitude must be an east longitude within \[-180, 180\]"):
+        geoillum.illuminate_point("2026-06-21T10:00:00Z", 46.5, 400.0)
+    with pytest.warns(GeoillumWarning, match="longitude 190 read as -170"):
+        ds = geoillum.illuminate_point("2026-06-21T10:00:00Z", 46.5, 190.0)
+    assert float(ds["longitude_deg"][0]) == -170.0
+
+
+@pytest.mark.parametrize("offset", ["+25:00", "+15:00", "-13:00", "+14:30"])
+def test_utc_offset_not_in_use_is_refused_in_point(capsys, offset):
+    refused(capsys, ["point", *PLACE, "--time", f"2026-06-21T10:00{offset}"], "--time", offset,
+            "UTC offsets in use lie within −12:00…+14:00")
+    refused(capsys, ["point", *PLACE, *T0, "--until", f"2026-06-21T12:00{offset}"], "--until", offset)
+
+
+def test_utc_offsets_at_the_limits_are_accepted(capsys):
+    for offset in ("+14:00", "-12:00", "+05:45"):
+        rc, _, err = run_cli(capsys, ["point", *PLACE, "--time", f"2026-06-21T10:00{offset}"])
+        assert rc == 0 and err == ""
+
+
+def test_utc_offset_not_in_use_is_refused_in_config(capsys, tmp_path):
+    cfg = write_config(tmp_path, "[2026-06-21T10:00:00+25:00]")
+    refused(capsys, ["validate", cfg], "times.0 (line 2)", "+25:00", "UTC offsets in use")
+    cfg = write_config(tmp_path, "{start: 2026-06-21T10:00, end: 2026-06-21T12:00, step: 1h, timezone: '+15:00'}")
+    refused(capsys, ["validate", cfg], "times.timezone (line 2)", "+15:00", "UTC offsets in use")
+
+
+def test_leap_second_is_read_as_the_next_minute_with_a_warning(capsys, tmp_path):
+    rc, out, err = run_cli(capsys, ["point", *PLACE, "--time", "2016-12-31T23:59:60Z", "--json"])
+    assert rc == 0
+    assert '"time_utc": "2017-01-01T00:00:00Z"' in out
+    (line,) = warning_lines(err, "point")
+    assert "--time" in line and "23:59:60" in line and "leap second" in line and "2017-01-01T00:00:00Z" in line
+    cfg = write_config(tmp_path, "[2016-12-31T23:59:60Z, 2017-01-01T01:00:00Z]")
+    rc, _, err = run_cli(capsys, ["validate", cfg])
+    assert rc == 0
+    assert len([ln for ln in warning_lines(err, "validate") if "leap second" in ln]) == 1
+
+
+@pytest.mark.parametrize("when", ["10000-01-01T00:00Z", "99999-06-01T00:00Z", "-4713-01-01T00:00Z",
+                                  "-99999-01-01T00:00Z"])
+def test_year_outside_minus_4712_to_9999_is_refused(capsys, tmp_path, when):
+    refused(capsys, ["point", *PLACE, f"--time={when}"], "--time", when, "-4712..9999")
+    refused(capsys, ["validate", write_config(tmp_path, f"['{when}']")], "times.0 (line 2)", "-4712..9999")
+
+
+def test_the_first_and_last_years_are_accepted(capsys):
+    for when in ("-4712-01-01T12:00Z", "9999-12-31T23:59:59Z"):
+        rc, out, err = run_cli(capsys, ["point", *PLACE, f"--time={when}", "--json"])
+        assert rc == 0, err
+        assert "Traceback" not in err
+
+
+def test_date_outside_1950_2050_warns_once_with_the_measured_accuracy(capsys, tmp_path):
+    rc, out, err = run_cli(capsys, ["point", *PLACE, "--time", "1700-06-21T00:00Z", "--until",
+                                    "1700-06-23T00:00Z", "--step", "1h"])
+    assert rc == 0
+    (line,) = warning_lines(err, "point")  # one per command, not one per row (49 rows)
+    assert "1950–2050" in line and "DE421" in line and "ERFA" in line and "0.02°" in line and "0.22°" in line
+    assert "49 of 49" in line
+    rc, _, err = run_cli(capsys, ["validate", write_config(tmp_path, "{start: 2100-01-01T00:00Z, "
+                                                           "end: 2100-01-02T00:00Z, step: 1h}")])
+    assert rc == 0
+    assert len([ln for ln in warning_lines(err, "validate") if "1950–2050" in ln]) == 1
+
+
+def test_dates_inside_1950_2050_are_silent(capsys):
+    rc, _, err = run_cli(capsys, ["point", *PLACE, "--time", "1950-01-01T00:00Z", "--until", "2050-12-31T00:00Z",
+                                  "--step", "3650d"])
+    assert rc == 0 and err == ""
+
+
+def test_far_date_accuracy_that_the_warning_states_is_measured_against_erfa():
+    """The warning's numbers: max error of the geocentric apparent Sun and Moon against ERFA
+    (epv00 + aberration, moon98; precession-nutation IAU 2006/2000A) at TT."""
+    import erfa
+    import numpy as np
+
+    from geoillum.ephemeris import FAR_ERROR_DEG, compute_ephemeris
+    from geoillum.timescale import julian_date
+
+    def unit(v):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+    def sep_deg(ra, dec, ref):
+        ours = np.stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)], -1)
+        return np.degrees(np.arctan2(np.linalg.norm(np.cross(ours, ref), axis=-1), np.sum(ours * ref, -1)))
+
+    rng = np.random.default_rng(12)
+    for span, (y0, y1) in (("1600-2500", (1600, 2500)), ("year 0", (-5, 5))):
+        jd_ut = rng.uniform(float(julian_date(y0, 1, 1)), float(julian_date(y1, 1, 1)), 2000)
+        eph = compute_ephemeris(jd_ut, delta_t=True)
+        d2 = eph.jd_ephemeris - 2400000.5
+        with pytest.warns(erfa.ErfaWarning) if y0 < 1900 else _nothing():
+            pvh, pvb = erfa.epv00(2400000.5, d2)
+        v_c = pvb["v"] / 173.1446326846693  # [c]
+        sun = erfa.ab(unit(-pvh["p"]), v_c, np.linalg.norm(pvh["p"], axis=-1), np.sqrt(1 - np.sum(v_c ** 2, -1)))
+        npb = erfa.pnm06a(2400000.5, d2)
+        sun = np.einsum("...ij,...j->...i", npb, sun)
+        moon = unit(np.einsum("...ij,...j->...i", npb, erfa.moon98(2400000.5, d2)["p"]))
+        sun_max, moon_max = FAR_ERROR_DEG[span]
+        assert sep_deg(eph.sun_ra_rad, eph.sun_dec_rad, sun).max() <= sun_max, span
+        assert sep_deg(eph.moon_ra_rad, eph.moon_dec_rad, moon).max() <= moon_max, span
+
+
+def _nothing():
+    import contextlib
+
+    return contextlib.nullcontext()

@@ -7,6 +7,7 @@ import io
 import json
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -22,10 +23,10 @@ def add_parser(sub):
     )
     p.add_argument("--lat", type=float, help="geodetic latitude [deg], -90..90")
     p.add_argument("--lon", type=float, help="east longitude [deg]")
-    p.add_argument("--elevation", type=float, default=0.0, metavar="M", help="height [m] (default 0)")
+    p.add_argument("--elevation", type=float, default=None, metavar="M", help="height [m] (default 0)")
     p.add_argument("--time", help="ISO 8601 instant, UTC unless an offset is given (2026-12-24T22:00:00Z)")
     p.add_argument("--until", help="end of a time range (ISO 8601), with --time as its start")
-    p.add_argument("--step", default="1h", help="step of a time range: 15min, 1h, 30s (default 1h)")
+    p.add_argument("--step", default=None, help="step of a time range: 15min, 1h, 30s (default 1h)")
     p.add_argument("--csv", metavar="FILE", help="CSV with columns time,lat,lon[,elevation_m]")
     p.add_argument("--preset", default="undeger2009", help=f"one of: {', '.join(PRESETS)}")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
@@ -48,80 +49,168 @@ def _parse_options(pairs):
 
 
 def _read_csv(path):
-    from ..timescale import parse_instant
-
+    """(jd, lat, lon, elevation_m) arrays of a CSV time,lat,lon[,elevation_m]; InputError names the line."""
+    from ..point import east_longitude_deg
     from ..userfiles import read_text
 
     text = read_text(path, what="--csv", kind="CSV file")
-    jd, lat, lon, el = [], [], [], []
+    reader = csv.DictReader(io.StringIO(text, newline=""))
     try:
-        reader = csv.DictReader(io.StringIO(text, newline=""))
         cols = [c.strip() for c in (reader.fieldnames or [])]
         missing = [c for c in ("time", "lat", "lon") if c not in cols]
         if missing:
             raise InputError(f"--csv {path}: missing column(s) {missing}; the header must be time,lat,lon[,elevation_m]")
-        for i, row in enumerate(reader, start=2):
-            row = {(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
-            for col in ("time", "lat", "lon"):
-                if row.get(col) in (None, ""):
-                    raise InputError(f"--csv {path}, line {i}: column {col!r} is missing or empty")
-            jd.append(parse_instant(row["time"], what=f"--csv {path}, line {i}, column 'time'"))
-            for col, dest in (("lat", lat), ("lon", lon), ("elevation_m", el)):
-                val = row.get(col)
-                if col == "elevation_m" and val in (None, ""):
-                    dest.append(0.0)
-                    continue
-                try:
-                    dest.append(float(val))
-                except ValueError:
-                    raise InputError(f"--csv {path}, line {i}, column {col!r}: not a number: {val!r}") from None
-            if not -90.0 <= lat[-1] <= 90.0:
-                raise InputError(f"--csv {path}, line {i}, column 'lat': must be within [-90, 90], got {lat[-1]}")
+        rows = [_csv_row(row, f"--csv {path}, line {i}") for i, row in enumerate(reader, start=2)]
     except csv.Error as exc:
         raise InputError(f"--csv {path}, line {reader.line_num}: not a CSV row ({exc}); the file must be "
                          "text with columns time,lat,lon[,elevation_m]") from None
-    if not jd:
+    if not rows:
         raise InputError(f"--csv {path}: no data rows")
-    return np.array(jd), np.array(lat), np.array(lon), np.array(el)
+    jd, lat, lon, el = (np.array(c, dtype=np.float64) for c in zip(*rows))
+    return jd, lat, east_longitude_deg(lon, what=f"--csv {path}, column 'lon':"), el
+
+
+def _csv_row(row: dict, where: str) -> tuple[float, float, float, float]:
+    """(jd, lat, lon, elevation_m) of one CSV row; ``where`` names the file and line."""
+    from ..point import check_longitude_deg
+    from ..timescale import parse_instant
+
+    row = {(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
+    for col in ("time", "lat", "lon"):
+        if row.get(col) in (None, ""):
+            raise InputError(f"{where}: column {col!r} is missing or empty")
+    jd = parse_instant(row["time"], what=f"{where}, column 'time'")
+    lat, lon, el = (_csv_number(row, col, where) for col in ("lat", "lon", "elevation_m"))
+    if not -90.0 <= lat <= 90.0:
+        raise InputError(f"{where}, column 'lat': must be within [-90, 90], got {lat}")
+    check_longitude_deg(lon, what=f"{where}, column 'lon':")
+    return jd, lat, lon, el
+
+
+def _csv_number(row: dict, col: str, where: str) -> float:
+    val = row.get(col)
+    if col == "elevation_m" and val in (None, ""):
+        return 0.0
+    try:
+        return float(val)
+    except ValueError:
+        raise InputError(f"{where}, column {col!r}: not a number: {val!r}") from None
+
+
+#: more rows than this get a warning with the count before anything is computed
+WARN_ROWS = 100_000
+#: more rows than this are refused (at ~5000 rows/s, half an hour and ~7 GB of JSON lines)
+MAX_ROWS = 10_000_000
+CHUNK_ROWS = 10_000  #: rows computed and written at a time (bounded memory, progress between chunks)
+PROGRESS_EVERY_S = 5.0  #: a progress line at most this often on a non-terminal stderr [s]
 
 
 def run(args) -> int:
-    from ..point import POINT_KEYS, illuminate_point
-    from ..scene import nest_dotted
-    from ..timescale import jd_range, parse_instant, parse_step_seconds
+    from ..ephemeris import warn_unvalidated_dates
 
     if args.preset not in PRESETS:
         raise InputError(f"--preset: unknown preset {args.preset!r}; choose one of {', '.join(PRESETS)}")
     options = _parse_options(args.option)
     if args.csv:
-        if args.time or args.lat is not None:
-            raise InputError("--csv takes times and places from the file; drop --time/--lat/--lon")
+        given = [f"--{k}" for k in ("time", "until", "lat", "lon", "elevation") if getattr(args, k) is not None]
+        if given:
+            raise InputError(f"--csv takes times and places from the file; drop {', '.join(given)}")
         jd, lat, lon, el = _read_csv(args.csv)
+        warn_unvalidated_dates(jd, what=f"--csv {args.csv}, column 'time'")
     else:
-        if args.lat is None or args.lon is None or not args.time:
-            raise InputError("give --lat, --lon and --time (or --csv FILE)")
-        if not -90.0 <= args.lat <= 90.0:
-            raise InputError(f"--lat must be within [-90, 90], got {args.lat}")
-        if not math.isfinite(args.lon):
-            raise InputError(f"--lon must be a finite number, got {args.lon}")
-        start = parse_instant(args.time, what="--time")
-        if args.until:
-            end = parse_instant(args.until, what="--until")
-            if end < start:
-                raise InputError("--until is before --time; swap them")
-            jd = jd_range(start, end, parse_step_seconds(args.step, what="--step"))
-        else:
-            jd = np.array([start])
-        lat, lon, el = args.lat, args.lon, args.elevation
-    ds = illuminate_point(jd, lat, lon, elevation_m=el, preset=args.preset, options=options)
-    rows = _rows(ds, POINT_KEYS)
-    out = sys.stdout
-    if args.json:
-        for r in rows:
-            out.write(json.dumps(nest_dotted(r)) + "\n")
-    else:
-        _table(rows, out)
+        jd, lat, lon, el = _single_place(args)
+        warn_unvalidated_dates(jd, what="--time/--until" if args.until else "--time")
+    _write(jd, lat, lon, el, args, options)
     return 0
+
+
+def _single_place(args):
+    """(jd, lat, lon, elevation) of --lat/--lon/--elevation and --time [--until --step]."""
+    from ..point import east_longitude_deg
+
+    if args.lat is None or args.lon is None or not args.time:
+        raise InputError("give --lat, --lon and --time (or --csv FILE)")
+    if not -90.0 <= args.lat <= 90.0:
+        raise InputError(f"--lat must be within [-90, 90], got {args.lat}")
+    lon = float(east_longitude_deg(args.lon, what="--lon"))
+    el = 0.0 if args.elevation is None else args.elevation
+    return _times(args), args.lat, lon, el
+
+
+def _times(args) -> np.ndarray:
+    """Julian dates of --time, or of --time to --until every --step (counted before allocating)."""
+    from ..errors import warn
+    from ..timescale import jd_range, parse_instant, parse_step_seconds
+
+    start = parse_instant(args.time, what="--time")
+    if not args.until:
+        if args.step is not None:
+            warn(f"--step {args.step!r} is ignored without --until (one time, --time)")
+        return np.array([start])
+    end = parse_instant(args.until, what="--until")
+    if end < start:
+        raise InputError("--until is before --time; swap them")
+    step = "1h" if args.step is None else args.step
+    step_s = parse_step_seconds(step, what="--step")
+    n = math.floor((end - start) * 86400.0 / step_s + 1e-6) + 1
+    if n > MAX_ROWS:
+        raise InputError(f"--time {args.time} --until {args.until} --step {step} gives {n:,} rows, more than "
+                         f"{MAX_ROWS:,} that point prints (tens of minutes to hours, gigabytes of text); use a larger --step, split the "
+                         "range into several calls, or `geoillum run` for rasters")
+    if n > WARN_ROWS:
+        warn(f"--time {args.time} --until {args.until} --step {step} gives {n:,} rows; "
+             "this takes a while (progress on stderr)")
+    return jd_range(start, end, step_s)
+
+
+def _write(jd, lat, lon, el, args, options) -> None:
+    """Compute and print the rows CHUNK_ROWS at a time, with progress on stderr for long requests."""
+    from ..point import POINT_KEYS, illuminate_jd
+    from ..scene import nest_dotted
+
+    n = jd.size
+    progress = _Progress(n, sys.stderr)
+    widths = None
+    for i in range(0, n, CHUNK_ROWS):
+        part = [v[i:i + CHUNK_ROWS] if np.ndim(v) else v for v in (jd, lat, lon, el)]
+        ds = illuminate_jd(part[0], part[1], part[2], elevation_m=part[3], preset=args.preset, options=options)
+        rows = _rows(ds, POINT_KEYS)
+        if args.json:
+            sys.stdout.write("".join(json.dumps(nest_dotted(r)) + "\n" for r in rows))
+        else:
+            widths = _table(rows, sys.stdout, widths)
+        progress.update(min(i + CHUNK_ROWS, n))
+    progress.close()
+
+
+def _clock() -> float:
+    return time.monotonic()
+
+
+class _Progress:
+    """Rows done on stderr: a line every PROGRESS_EVERY_S, or one updated line on a terminal."""
+
+    def __init__(self, n: int, stream):
+        self.n, self.stream = n, stream
+        self.t0 = self.last = _clock()
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.shown = False
+
+    def update(self, done: int) -> None:
+        now = _clock()
+        if done >= self.n or now - self.last < (0.5 if self.tty else PROGRESS_EVERY_S):
+            return
+        self.last, el = now, now - self.t0
+        left = el / done * (self.n - done)
+        line = (f"geoillum point: {done:,} of {self.n:,} rows ({100.0 * done / self.n:.1f} %), "
+                f"{el:.0f} s elapsed, about {left:.0f} s left")
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown and self.tty:
+            self.stream.write("\n")
 
 
 def _rows(ds, keys):
@@ -137,15 +226,18 @@ def _rows(ds, keys):
     return rows
 
 
-def _table(rows, out):
+def _table(rows, out, widths=None):
+    """Print rows as a table; the header and widths come from the first call (``widths`` None)."""
     cols = [("time_utc", "time (UTC)", "{}"), ("sun.altitude_deg", "sun alt°", "{:.2f}"),
             ("sun.azimuth_deg", "sun az°", "{:.2f}"), ("sun.horizontal_lux", "sun lx", "{:.4g}"),
             ("moon.altitude_deg", "moon alt°", "{:.2f}"), ("moon.azimuth_deg", "moon az°", "{:.2f}"),
             ("moon.illuminated_fraction", "moon frac", "{:.3f}"), ("moon.horizontal_lux", "moon lx", "{:.4g}"),
             ("stars.horizontal_lux", "stars lx", "{:.3g}"), ("total_horizontal_lux", "total lx", "{:.4g}")]
-    cells = [[c[1] for c in cols]] + [[fmt.format(r[k]) for k, _, fmt in cols] for r in rows]
-    widths = [max(len(row[i]) for row in cells) for i in range(len(cols))]
-    for j, row in enumerate(cells):
+    body = [[fmt.format(r[k]) for k, _, fmt in cols] for r in rows]
+    if widths is None:  # the first chunk sets the widths and prints the header
+        header = [c[1] for c in cols]
+        widths = [max(len(row[i]) for row in [header] + body) for i in range(len(cols))]
+        body = [header, ["-" * w for w in widths]] + body
+    for row in body:
         out.write("  ".join(s.rjust(w) for s, w in zip(row, widths)) + "\n")
-        if j == 0:
-            out.write("  ".join("-" * w for w in widths) + "\n")
+    return widths

@@ -23,7 +23,7 @@ def parse_time_utc(text) -> np.datetime64:
 
     Raises
     ------
-    InputError — the text is not an ISO 8601 time.
+    InputError — the text is not an ISO 8601 time (:func:`geoillum.timescale.parse_instant`).
     """
     import datetime as dt
 
@@ -31,12 +31,10 @@ def parse_time_utc(text) -> np.datetime64:
         return text.astype("datetime64[ns]")
     if isinstance(text, dt.datetime):
         t = text
-    else:
-        try:
-            t = dt.datetime.fromisoformat(str(text).strip())
-        except ValueError as exc:
-            raise InputError(f"--time {str(text)!r} is not an ISO 8601 UTC time; "
-                             f"write e.g. 2026-06-21T12:00:00Z") from exc
+    else:  # the one time parser, so `preview --time` words a bad time as `point --time` does
+        from ..timescale import jd_to_datetime64, parse_instant
+
+        return jd_to_datetime64(parse_instant(str(text), what="--time")).astype("datetime64[ns]")
     if t.tzinfo is not None:
         t = t.astimezone(dt.timezone.utc).replace(tzinfo=None)
     return np.datetime64(t, "ns")
