@@ -287,3 +287,107 @@ def _nothing():
     import contextlib
 
     return contextlib.nullcontext()
+
+
+@pytest.mark.parametrize("bad", ["2026-02-30T00:00Z", "2026-13-01T00:00Z", "yesterday", "2026-06-21T25:00Z"])
+def test_one_bad_time_is_worded_the_same_by_point_run_and_preview(capsys, tmp_path, bad):
+    from geoillum.errors import InputError
+    from geoillum.io.preview_stack import parse_time_utc
+
+    point = refused(capsys, ["point", *PLACE, "--time", bad], "--time", bad)
+    run = refused(capsys, ["run", write_config(tmp_path, f"['{bad}']")], "times.0 (line 2)", bad)
+    with pytest.raises(InputError) as preview:
+        parse_time_utc(bad)
+    reason = point.strip().split("--time: ", 1)[1]
+    assert reason.startswith(f"cannot parse {bad!r}: ")
+    assert run.strip().splitlines()[-1].split("times.0 (line 2): ", 1)[1] == reason
+    assert str(preview.value) == f"--time: {reason}"
+
+
+def _stop_at_compute(monkeypatch, capsys, seen: list):
+    """Make the point chain record the stderr printed so far, then stop with a user error."""
+    import geoillum.point as point_mod
+    from geoillum.errors import InputError
+
+    def fake(*args, **kwargs):
+        seen.append(capsys.readouterr().err)
+        raise InputError("stopped by the test before computing")
+
+    monkeypatch.setattr(point_mod, "illuminate_jd", fake)
+
+
+def test_many_rows_are_warned_with_their_count_before_computing(capsys, monkeypatch):
+    seen: list = []
+    _stop_at_compute(monkeypatch, capsys, seen)
+    rc, _, _ = run_cli(capsys, ["point", *PLACE, "--time", "2026-01-01T00:00Z", "--until", "2026-04-01T00:00Z",
+                                "--step", "1min"])
+    assert rc == 2 and len(seen) == 1
+    (line,) = warning_lines(seen[0], "point")
+    assert "129,601 rows" in line and "--step 1min" in line
+
+
+def test_rows_beyond_the_hard_cap_are_refused_with_the_reason_and_the_way_out(capsys, monkeypatch):
+    seen: list = []
+    _stop_at_compute(monkeypatch, capsys, seen)
+    err = refused(capsys, ["point", *PLACE, "--time", "2000-01-01T00:00Z", "--until", "2030-01-01T00:00Z",
+                           "--step", "1min"], "--step", "15,779,521 rows", "larger --step", "geoillum run")
+    assert seen == [] and "stopped by the test" not in err
+
+
+def test_long_requests_show_progress_on_stderr(capsys, monkeypatch):
+    import itertools
+
+    import geoillum.cli.point as point_cli
+
+    ticks = itertools.count(0.0, 6.0)  # each chunk "takes" 6 s
+    monkeypatch.setattr(point_cli, "CHUNK_ROWS", 10)
+    monkeypatch.setattr(point_cli, "_clock", lambda: next(ticks))
+    rc, out, err = run_cli(capsys, ["point", *PLACE, "--time", "2026-06-21T00:00Z", "--until", "2026-06-21T00:49Z",
+                                    "--step", "1min"])
+    assert rc == 0
+    assert out.count("time (UTC)") == 1 and len(out.splitlines()) == 2 + 50  # one header for all chunks
+    progress = [ln for ln in err.splitlines() if ln.startswith("geoillum point: ") and " rows (" in ln]
+    assert [ln.split(" rows")[0] for ln in progress] == [f"geoillum point: {k} of 50" for k in (10, 20, 30, 40)]
+
+
+def test_step_without_until_is_warned_as_ignored(capsys):
+    rc, out, err = run_cli(capsys, ["point", *PLACE, *T0, "--step", "15min"])
+    assert rc == 0 and len(out.splitlines()) == 3
+    (line,) = warning_lines(err, "point")
+    assert "--step" in line and "ignored without --until" in line
+
+
+@pytest.mark.parametrize("extra", [["--lon", "8"], ["--until", "2026-06-21T12:00Z"], ["--elevation", "100"]])
+def test_csv_with_place_or_time_arguments_is_refused(capsys, tmp_path, extra):
+    f = tmp_path / "p.csv"
+    f.write_text("time,lat,lon\n2026-06-21T10:00Z,46,8\n")
+    refused(capsys, ["point", "--csv", f, *extra], "--csv", extra[0])
+
+
+@pytest.mark.parametrize("form", ["space", "equals"])
+def test_negative_step_reaches_our_own_check(capsys, form):
+    step = ["--step", "-15min"] if form == "space" else ["--step=-15min"]
+    err = refused(capsys, ["point", *PLACE, *T0, "--until", "2026-06-21T12:00Z", *step], "--step", "-15min",
+                  "must be positive")
+    assert "expected one argument" not in err
+
+
+def test_negative_year_and_numbers_after_a_space_are_values(capsys):
+    rc, out, err = run_cli(capsys, ["point", "--lat", "-33.9", "--lon", "-70.6", "--time", "-0500-03-01T12:00Z",
+                                    "--json"])
+    assert rc == 0, err
+    assert '"time_utc": "-0500-03-01T12:00:00Z"' in out
+    err = refused(capsys, ["point", *PLACE, *T0, "--elevation", "-99999"], "--elevation", "-99999")
+    assert "expected one argument" not in err
+    err = refused(capsys, ["point", "--lat", "46", "--lon", "-inf", *T0], "--lon")
+    assert "expected one argument" not in err
+
+
+def test_an_option_after_an_option_is_still_an_option(capsys):
+    """The pre-pass joins only values that look negative: `--until --step 1h` is still a missing value."""
+    from geoillum.cli import build_parser
+    from geoillum.cli._argv import join_negative_values
+
+    argv = ["point", "--until", "--step", "1h", "--lat", "-5", "--json", "--", "--time", "-1"]
+    assert join_negative_values(argv, build_parser(), ["point"]) == [
+        "point", "--until", "--step", "1h", "--lat=-5", "--json", "--", "--time", "-1"]

@@ -14,6 +14,7 @@ import sys
 import warnings
 
 from ..errors import GeoillumError, GeoillumWarning
+from ._argv import join_negative_values
 from .signals import exit_code, terminate_as_interrupt
 
 #: subcommand name -> module (relative to this package); one list, used for the parser
@@ -53,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(join_negative_values(argv, parser, SUBCOMMANDS))  # `--step -15min` reaches our checks
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -134,6 +134,8 @@ def _single_place(args):
         raise InputError(f"--lat must be within [-90, 90], got {args.lat}")
     lon = float(east_longitude_deg(args.lon, what="--lon"))
     el = 0.0 if args.elevation is None else args.elevation
+    if not -12000.0 <= el <= 100000.0:
+        raise InputError(f"--elevation must be a height within [-12000, 100000] m, got {el}")
     return _times(args), args.lat, lon, el
 
 
