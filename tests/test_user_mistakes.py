@@ -391,3 +391,60 @@ def test_an_option_after_an_option_is_still_an_option(capsys):
     argv = ["point", "--until", "--step", "1h", "--lat", "-5", "--json", "--", "--time", "-1"]
     assert join_negative_values(argv, build_parser(), ["point"]) == [
         "point", "--until", "--step", "1h", "--lat=-5", "--json", "--", "--time", "-1"]
+
+
+def _tiny_dem(path, n: int, *, nodata_every: int = 0):
+    import numpy as np
+
+    from badfiles import make_dem
+
+    make_dem(path, n=n)
+    if nodata_every:
+        import rasterio
+
+        with rasterio.open(path, "r+") as ds:
+            z = ds.read(1)
+            z[::nodata_every, :] = -9999.0
+            z[:, ::nodata_every] = -9999.0
+            ds.write(z.astype(np.float32), 1)
+    return path
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_dem_smaller_than_3x3_is_refused_before_a_run(capsys, tmp_path, n):
+    dem = _tiny_dem(tmp_path / "tiny.tif", n)
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 'out' / 's.exr'}\n")
+    refused(capsys, ["run", cfg], str(dem), f"{n}×{n} cells", "3×3")
+    assert not (tmp_path / "out").exists()
+
+
+def test_dem_without_a_3x3_block_of_valid_cells_is_refused(capsys, tmp_path):
+    dem = _tiny_dem(tmp_path / "holes.tif", 12, nodata_every=2)  # valid cells only in 1×1 islands
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 's.exr'}\n")
+    refused(capsys, ["run", cfg], str(dem), "no 3×3 block of valid", "nodata")
+
+
+def test_3x3_dem_runs_and_info_still_describes_a_1x1_file(capsys, tmp_path):
+    dem = _tiny_dem(tmp_path / "three.tif", 3)
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 's.exr'}\n")
+    rc, _, err = run_cli(capsys, ["run", cfg, "--no-progress"])
+    assert rc == 0, err
+    rc, out, err = run_cli(capsys, ["info", _tiny_dem(tmp_path / "one.tif", 1)])
+    assert rc == 0 and "1 x 1 cells" in out
+
+
+@pytest.mark.parametrize("dem", ["builtin:jacksboro", "file"])
+def test_bbox_crop_leaving_less_than_3x3_is_refused(capsys, tmp_path, dem):
+    if dem == "file":
+        dem = str(_tiny_dem(tmp_path / "dem.tif", 24))  # 3″ cells from 8.0°E, 46.5°N going south-east
+        bboxes = ([8.0001, 46.4998, 8.0002, 46.4999], [8.0, 46.498, 8.0012, 46.5])  # inside one cell; 1×2 cells
+    else:
+        bboxes = ([-84.2, 36.6, -84.1999, 36.6001], [-84.2, 36.6, -84.199, 36.6005])
+    for bbox in bboxes:
+        cfg = tmp_path / "run.yaml"
+        cfg.write_text(f"dem: {{path: '{dem}', bbox: {bbox}}}\ntimes: [2026-06-21T10:00:00Z]\n"
+                       f"output:\n  path: {tmp_path / 's.exr'}\n")
+        refused(capsys, ["run", cfg], dem, "bbox", "3×3")

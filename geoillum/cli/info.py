@@ -21,7 +21,7 @@ def run(args) -> int:
     from ..terrain import dem_info, open_dem
 
     src = args.dem[0] if len(args.dem) == 1 else list(args.dem)
-    info = dem_info(open_dem(src, crs=args.crs))
+    info = dem_info(open_dem(src, crs=args.crs, check_size=False))  # describe even a 1×1 file
     if args.json:
         print(json.dumps(info, indent=2))
         return 0

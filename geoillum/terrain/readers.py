@@ -40,7 +40,7 @@ SUPPORTED = ("GeoTIFF/COG (.tif)", "SRTM .hgt / .hgt.zip", "DTED (.dt0/.dt1/.dt2
 _HGT_NAME = re.compile(r"^([NS])(\d{2})([EW])(\d{3})", re.IGNORECASE)
 
 
-def open_dem(path, *, crs=None, bbox=None) -> xr.DataArray:
+def open_dem(path, *, crs=None, bbox=None, check_size: bool = True) -> xr.DataArray:
     """Open a DEM file, a list of tiles, or a glob of tiles as one terrain grid.
 
     Parameters
@@ -51,6 +51,8 @@ def open_dem(path, *, crs=None, bbox=None) -> xr.DataArray:
         ``.asc`` without ``.prj``); it overrides nothing that the file declares.
     bbox : tuple of float, optional — ``(west, south, east, north)`` [deg] crop (cells whose
         centres fall inside are kept).
+    check_size : bool — refuse a grid without one 3×3 block of valid cells (the normals
+        stencil); False only to describe a file (``geoillum info``).
 
     Returns
     -------
@@ -59,7 +61,7 @@ def open_dem(path, *, crs=None, bbox=None) -> xr.DataArray:
     Raises
     ------
     DEMError — a file that is missing, truncated, of unknown format, all nodata, without a CRS,
-        with an unknown vertical unit, or tiles that are not adjacent.
+        with an unknown vertical unit, smaller than 3×3 valid cells, or tiles that are not adjacent.
     """
     paths = _expand(path)
     if len(paths) == 1:
@@ -69,7 +71,25 @@ def open_dem(path, *, crs=None, bbox=None) -> xr.DataArray:
 
         dem = mosaic([read_one(p, crs=crs) for p in paths])
     if bbox is not None:
-        dem = crop_bbox(dem, bbox)
+        return crop_bbox(dem, bbox, check_size=check_size)
+    return require_stencil(dem) if check_size else dem
+
+
+STENCIL_CELLS = 3  #: the normals stencil is 3×3 cells (Horn, Zevenbergen–Thorne)
+
+
+def require_stencil(dem: xr.DataArray, *, bbox=None) -> xr.DataArray:
+    """``dem`` itself when it holds one 3×3 block of valid cells, else a DEMError naming its source."""
+    ny, nx = dem.shape
+    name = f"{dem.attrs.get('source')!r}" + ("" if bbox is None else f" cropped to bbox {list(bbox)!r}")
+    need = f"the normals stencil needs at least {STENCIL_CELLS}×{STENCIL_CELLS} valid-grid cells"
+    if ny < STENCIL_CELLS or nx < STENCIL_CELLS:
+        raise DEMError(f"{name} is {nx}×{ny} cells; {need}; use a larger DEM" + ("" if bbox is None else " or bbox"))
+    valid = np.isfinite(np.asarray(dem.values))
+    rows = valid[:-2] & valid[1:-1] & valid[2:]
+    if not (rows[:, :-2] & rows[:, 1:-1] & rows[:, 2:]).any():
+        raise DEMError(f"{name} has no 3×3 block of valid (not nodata) cells; {need}; check the nodata value "
+                       "or pick another area")
     return dem
 
 
@@ -288,8 +308,23 @@ def build_dem(z, *, transform, crs, registration, source, nodata, vertical_unit=
     return da
 
 
-def crop_bbox(dem: xr.DataArray, bbox) -> xr.DataArray:
-    """Keep the cells whose centres lie in ``bbox = (west, south, east, north)`` [deg]."""
+def _bbox_within_a_cell(dem, crs, west, south, east, north) -> bool:
+    """True when a geographic bbox meets the DEM's cells (their edges) but holds no cell centre."""
+    if not crs.is_geographic:
+        return False
+    a, e = abs(dem.attrs["transform"][0]), abs(dem.attrs["transform"][4])
+    x, y = dem["x"].values, dem["y"].values
+    span = (east - west) % 360.0 or 360.0
+    meets_x = ((x + a / 2 - west) % 360.0 <= span + a)
+    meets_y = (y + e / 2 >= south) & (y - e / 2 <= north)
+    return bool(meets_x.any() and meets_y.any())
+
+
+def crop_bbox(dem: xr.DataArray, bbox, *, check_size: bool = True) -> xr.DataArray:
+    """Keep the cells whose centres lie in ``bbox = (west, south, east, north)`` [deg].
+
+    Refuses (DEMError) a crop without one 3×3 block of valid cells unless ``check_size`` is False.
+    """
     import pyproj
 
     try:
@@ -312,6 +347,10 @@ def crop_bbox(dem: xr.DataArray, bbox) -> xr.DataArray:
         span = (east - west) % 360.0 or 360.0
         inside = (((lon - west) % 360.0) <= span) & (lat >= south) & (lat <= north)
         keep_x, keep_y = inside.any(axis=0), inside.any(axis=1)
+    if (not keep_x.any() or not keep_y.any()) and check_size and _bbox_within_a_cell(dem, crs, west, south, east, north):
+        raise DEMError(f"{dem.attrs.get('source')!r} cropped to bbox {list(bbox)!r} holds no cell centre; the "
+                       f"normals stencil needs at least {STENCIL_CELLS}×{STENCIL_CELLS} valid-grid cells; use a "
+                       "larger bbox")
     if not keep_x.any() or not keep_y.any():
         raise InputError(f"bbox {bbox!r} does not overlap the DEM {dem.attrs.get('source')!r}; "
                          f"check the order (west, south, east, north)")
@@ -322,4 +361,5 @@ def crop_bbox(dem: xr.DataArray, bbox) -> xr.DataArray:
     out.attrs = dict(dem.attrs, transform=t)
     ref_attrs = dict(dem["spatial_ref"].attrs,
                      GeoTransform=" ".join(repr(v) for v in (t[2], a, b, t[5], d, e)))
-    return out.assign_coords(spatial_ref=xr.Variable((), 0, attrs=ref_attrs))
+    out = out.assign_coords(spatial_ref=xr.Variable((), 0, attrs=ref_attrs))
+    return require_stencil(out, bbox=bbox) if check_size else out
