@@ -8,6 +8,8 @@ missing one); :func:`_format_problems` turns pydantic errors and file problems i
 from __future__ import annotations
 
 import re
+import types
+import typing
 from typing import Any
 
 import pydantic
@@ -119,12 +121,50 @@ def _format_problems(exc: pydantic.ValidationError | None, extra: list[tuple[tup
             continue
         seen.add(loc)
         ln = lines.get(loc)
-        if err["type"] == PROBLEM_TYPE:
+        keys = _known_keys(err["loc"]) if err["type"] == "extra_forbidden" and loc[:1] != ("scene",) else None
+        if err["type"] == PROBLEM_TYPE or keys:
             where = f" (line {ln})" if ln is not None else ""
-            out.append((ln, f"{'.'.join(loc) or '(top level)'}{where}: {err['msg']}"))
+            msg = err["msg"] if not keys else f"unknown key; check the spelling (valid keys here: {', '.join(keys)})"
+            out.append((ln, f"{'.'.join(loc) or '(top level)'}{where}: {msg}"))
         else:
             out.extend((ln, s) for s in format_validation_error(_Errors([dict(err, loc=loc)]), lines=lines))
     for loc, msg in extra:
         ln = lines.get(loc)
         out.append((ln, f"{'.'.join(loc)}{' (line %d)' % ln if ln is not None else ''}: {msg}"))
     return out
+
+
+def _members(ann) -> list[tuple[str | None, Any]]:
+    """(union tag or None, type) of each member of a field's annotation, ``Annotated`` unwrapped."""
+    origin = typing.get_origin(ann)
+    if origin is typing.Annotated:
+        base, *meta = typing.get_args(ann)
+        tag = next((m.tag for m in meta if isinstance(m, pydantic.Tag)), None)
+        return [(tag or t, a) for t, a in _members(base)]
+    if origin in (typing.Union, types.UnionType):
+        return [m for arg in typing.get_args(ann) for m in _members(arg)]
+    return [(None, ann)]
+
+
+def _is_model(a) -> bool:
+    return isinstance(a, type) and issubclass(a, pydantic.BaseModel)
+
+
+def _known_keys(raw_loc) -> list[str] | None:
+    """The keys of the config model where an unknown key was found (its pydantic ``loc``), or
+    None when that place is not one model (a union of two)."""
+    from .config_models import ConfigModel
+
+    cands = [(None, ConfigModel)]
+    for part in (str(p) for p in raw_loc[:-1]):
+        if part in UNION_TAGS:
+            cands = [(t, a) for t, a in cands if t == part]
+        elif part.isdigit():
+            cands = [m for _, a in cands if typing.get_origin(a) is list for m in _members(typing.get_args(a)[0])]
+        elif part in _PYDANTIC_LABELS or part.startswith(("function-", "literal[", "constrained")):
+            continue
+        else:
+            cands = [m for _, a in cands if _is_model(a) and part in a.model_fields
+                     for m in _members(a.model_fields[part].annotation)]
+    models = [a for _, a in cands if _is_model(a)]
+    return list(models[0].model_fields) if len(models) == 1 else None

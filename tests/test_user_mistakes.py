@@ -448,3 +448,19 @@ def test_bbox_crop_leaving_less_than_3x3_is_refused(capsys, tmp_path, dem):
         cfg.write_text(f"dem: {{path: '{dem}', bbox: {bbox}}}\ntimes: [2026-06-21T10:00:00Z]\n"
                        f"output:\n  path: {tmp_path / 's.exr'}\n")
         refused(capsys, ["run", cfg], dem, "bbox", "3×3")
+
+
+def test_unknown_top_level_key_lists_the_top_level_keys(capsys, tmp_path):
+    cfg = write_config(tmp_path, "[2026-06-21T10:00:00Z]", extra="scnee: {preset: planning}\n")
+    err = refused(capsys, ["validate", cfg], "scnee (line 3)", "valid keys here: name, description, dem, times, "
+                                                               "scene, output")
+    assert "atmosphere" not in err  # not the scene's keys
+
+
+def test_unknown_nested_key_lists_the_keys_of_its_section(capsys, tmp_path):
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text("dem: {path: builtin:jacksboro, bboxx: [1, 2, 3, 4]}\n"
+                   "times: {start: 2026-06-21T10:00Z, end: 2026-06-21T11:00Z, step: 1h, stpe: 2h}\n"
+                   f"output:\n  path: {tmp_path / 's.exr'}\n  pth: x.exr\n")
+    refused(capsys, ["validate", cfg], "dem.bboxx (line 1)", "valid keys here: path, crs, bbox",
+            "times.stpe (line 2)", "start, end, step, timezone", "output.pth (line 5)", "path, layout")
