@@ -217,10 +217,15 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
         geotiff=_side_path(o.geotiff, exr, "_geotiff", base), previews=previews, summary=summary,
         overwrite=o.overwrite, tiles=tiles)
     times = model.times if isinstance(model.times, list) else model.times.model_dump(exclude_none=True)
-    return RunConfig(config_path=config_path, dem=dem, dem_crs=src.crs if src else None,
-                     bbox=tuple(src.bbox) if src and src.bbox else None, times=times, scene=scene,
-                     output=output, name=model.name, description=model.description, model=model,
-                     lines=dict(lines))
+    cfg = RunConfig(config_path=config_path, dem=dem, dem_crs=src.crs if src else None,
+                    bbox=tuple(src.bbox) if src and src.bbox else None, times=times, scene=scene,
+                    output=output, name=model.name, description=model.description, model=model,
+                    lines=dict(lines))
+    if cfg.times_kind != "night":  # a night's times need the DEM: the run checks those (job.plan_run)
+        from .job_outputs import check_preview_times
+
+        check_preview_times(cfg, cfg.resolve_times())
+    return cfg
 
 
 # ============================================================================ schema

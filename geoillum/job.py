@@ -197,6 +197,9 @@ def plan_run(cfg, dem, geom, stages: Stages):
     lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
     clat, clon = float(lat2[ny // 2, nx // 2]), float(lon2[ny // 2, nx // 2])
     jd = np.asarray(cfg.resolve_times(clat, clon), dtype=np.float64)
+    from .job_outputs import check_preview_times
+
+    check_preview_times(cfg, jd)  # a preview time the run lacks is refused before any terrain work
     with stages("ephemeris"):
         eph = compute_ephemeris(jd, delta_t=scene["delta_t"])
     clat_g, clon_g, half = coarse_grid(geom, ny, nx)

@@ -127,6 +127,48 @@ class Previews:
         return out
 
 
+#: a one-time run matches a preview time within this much (as ``geoillum preview`` matches a
+#: one-time stack); a longer run, within half its first/last step beyond its first/last time [s]
+ONE_TIME_TOLERANCE_S = 3600.0
+
+
+def check_preview_times(cfg, jd) -> None:
+    """Refuse ``output.previews.times`` naming an instant more than half a step from every
+    timestep of the run (ConfigError naming the key, its YAML line and the run's first/last time).
+
+    Any instant between the first and the last time is within half a step of one; beyond them
+    the half step is the first or the last step.  Called where the times are resolved, before
+    any terrain work.
+    """
+    from .errors import ConfigError
+    from .timescale import jd_to_iso
+
+    pv = cfg.output.previews
+    if not pv.enabled or pv.times in (None, "all") or np.size(jd) == 0:
+        return
+    jd = np.unique(np.asarray(jd, dtype=np.float64))
+    one = ONE_TIME_TOLERANCE_S / 86400.0
+    lo = jd[0] - ((jd[1] - jd[0]) / 2.0 if jd.size > 1 else one)
+    hi = jd[-1] + ((jd[-1] - jd[-2]) / 2.0 if jd.size > 1 else one)
+    span = f"the run's {jd.size} times go from {jd_to_iso(jd[0])} to {jd_to_iso(jd[-1])}"
+    problems = []
+    for i, text in enumerate(pv.times):
+        want = _preview_jd(text)
+        if not lo - 1e-9 <= want <= hi + 1e-9:
+            where = cfg._where("output", "previews", "times", str(i)) or cfg._where("output", "previews", "times")
+            problems.append(f"output.previews.times.{i}{where}: {text} is not a time of this run ({span}); "
+                            "pick one of the run's times or drop it")
+    if problems:
+        raise ConfigError(f"{cfg.config_path}: output.previews.times names times the run does not have",
+                          problems=problems)
+
+
+def _preview_jd(text) -> float:
+    from .timescale import parse_instant
+
+    return parse_instant(str(text), what="output.previews.times", warn=False)
+
+
 def nearest_steps(times, plan) -> set:
     """Timestep indices nearest to each requested preview time (a night's steps start at sunset)."""
     from .timescale import parse_instant

@@ -464,3 +464,43 @@ def test_unknown_nested_key_lists_the_keys_of_its_section(capsys, tmp_path):
                    f"output:\n  path: {tmp_path / 's.exr'}\n  pth: x.exr\n")
     refused(capsys, ["validate", cfg], "dem.bboxx (line 1)", "valid keys here: path, crs, bbox",
             "times.stpe (line 2)", "start, end, step, timezone", "output.pth (line 5)", "path, layout")
+
+
+PREVIEWS = "output:\n  path: {out}\n  previews:\n    enabled: true\n    times: {times}\n"
+
+
+def _previews_config(tmp_path, times: str, preview_times: str):
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(f"dem: builtin:jacksboro\ntimes: {times}\n"
+                   + PREVIEWS.format(out=tmp_path / "out" / "s.exr", times=preview_times))
+    return cfg
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_preview_time_outside_the_run_is_refused(capsys, tmp_path, command):
+    cfg = _previews_config(tmp_path, "{start: 2026-06-21T10:00Z, end: 2026-06-21T12:00Z, step: 1h}",
+                           "[2026-06-21T11:20Z, 2027-01-01T00:00Z]")
+    err = refused(capsys, [command, cfg], "output.previews.times.1 (line 7)", "2027-01-01T00:00:00Z",
+                  "2026-06-21T10:00:00Z to 2026-06-21T12:00:00Z")
+    assert "times.0" not in err  # 11:20 is within half a step (30 min) of 11:00
+    assert not (tmp_path / "out").exists()
+
+
+def test_preview_time_outside_a_night_is_refused_before_terrain_work(capsys, tmp_path, monkeypatch):
+    import geoillum.job as job
+
+    def no_terrain(*a, **k):
+        raise AssertionError("terrain work started")
+
+    monkeypatch.setattr(job, "prepare_terrain", no_terrain)
+    cfg = _previews_config(tmp_path, "{night_of: 2026-06-21, step: 2h}", "[2026-06-25T01:00Z]")
+    rc, _, err = run_cli(capsys, ["validate", cfg])
+    assert rc == 0, err  # a night's times need the DEM's centre: the run checks them
+    refused(capsys, ["run", cfg], "output.previews.times.0 (line 7)", "2026-06-25T01:00:00Z", "go from 2026-06-22")
+
+
+def test_preview_times_within_half_a_step_run(capsys, tmp_path):
+    cfg = _previews_config(tmp_path, "[2026-06-21T10:00Z, 2026-06-21T22:00Z]", "[2026-06-21T15:59Z]")
+    rc, out, err = run_cli(capsys, ["run", cfg, "--no-progress"])
+    assert rc == 0, err
+    assert (tmp_path / "out" / "s_previews" / "2026-06-21T10-00-00Z.png").exists()
