@@ -504,3 +504,32 @@ def test_preview_times_within_half_a_step_run(capsys, tmp_path):
     rc, out, err = run_cli(capsys, ["run", cfg, "--no-progress"])
     assert rc == 0, err
     assert (tmp_path / "out" / "s_previews" / "2026-06-21T10-00-00Z.png").exists()
+
+
+def test_info_crs_that_pyproj_does_not_know_is_refused(capsys, tmp_path):
+    dem = _tiny_dem(tmp_path / "dem.tif", 5)
+    refused(capsys, ["info", dem, "--crs", "nonsense"], "--crs", "'nonsense'", "EPSG:4326")
+
+
+def test_info_crs_ignored_for_a_dem_with_its_own_is_warned(capsys, tmp_path):
+    dem = _tiny_dem(tmp_path / "dem.tif", 5)  # EPSG:4326
+    rc, out, err = run_cli(capsys, ["info", dem, "--crs", "EPSG:32632"])
+    assert rc == 0 and "EPSG:4326" in out
+    (line,) = warning_lines(err, "info")
+    assert "--crs EPSG:32632 is ignored" in line and str(dem) in line
+    rc, _, err = run_cli(capsys, ["info", dem, "--crs", "EPSG:4326"])
+    assert rc == 0 and err == ""
+
+
+def test_a_closed_stdout_is_not_reported_as_a_bug():
+    """`geoillum point ... | head -1`: the reader goes away; no traceback, no bug report."""
+    import subprocess
+
+    cmd = [sys.executable, "-m", "geoillum", "point", *PLACE, "--time", "2026-01-01T00:00Z", "--until",
+           "2026-01-08T00:00Z", "--step", "1min", "--json"]  # 10 081 rows: two chunks, two writes
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.readline().startswith(b'{"time_utc"')
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "bug" not in err

@@ -87,8 +87,21 @@ def _call(args) -> int:
         print(f"geoillum {args.command}: interrupted; complete outputs were kept, rerun to resume",
               file=sys.stderr)
         return exit_code(exc)
+    except BrokenPipeError:  # the reader of stdout went away (`| head`): not a bug, stop quietly
+        return _stdout_gone()
     except Exception:  # not a user mistake: a bug, shown in full
         return _report_bug(args.command)
+
+
+def _stdout_gone() -> int:
+    """Point stdout at /dev/null (so the exit flush cannot fail again); 141 = 128 + SIGPIPE, as a shell reports it."""
+    import os
+
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (captured)
+        pass
+    return 141
 
 
 def _report_bug(command: str) -> int:

@@ -21,7 +21,14 @@ def run(args) -> int:
     from ..terrain import dem_info, open_dem
 
     src = args.dem[0] if len(args.dem) == 1 else list(args.dem)
-    info = dem_info(open_dem(src, crs=args.crs, check_size=False))  # describe even a 1×1 file
+    crs = _user_crs(args.crs)
+    dem = open_dem(src, crs=args.crs, check_size=False)  # describe even a 1×1 file
+    if crs is not None and not crs.equals(dem.attrs["crs_wkt"]):
+        from ..errors import warn
+
+        warn(f"--crs {args.crs} is ignored: {dem.attrs.get('source')!r} declares its own CRS "
+             "(--crs is for a DEM that has none)")
+    info = dem_info(dem)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -44,3 +51,17 @@ def run(args) -> int:
     ]
     print("\n".join(lines))
     return 0
+
+
+def _user_crs(text):
+    """The pyproj CRS of ``--crs`` (None when not given); InputError naming --crs when not understood."""
+    if text is None:
+        return None
+    import pyproj
+
+    from ..errors import InputError
+
+    try:
+        return pyproj.CRS.from_user_input(text)
+    except pyproj.exceptions.CRSError:
+        raise InputError(f"--crs {text!r} is not a CRS pyproj understands; write e.g. EPSG:4326 or EPSG:32632") from None
