@@ -93,11 +93,16 @@ def test_csv_from_a_named_pipe_is_read_and_a_wait_is_said(capsys, tmp_path, monk
     monkeypatch.setattr(userfiles, "PIPE_WAIT_S", 0.05)
     fifo = tmp_path / "rows.csv"
     os.mkfifo(fifo)
+    said, real_warn = threading.Event(), userfiles.warn
 
-    def writer():
-        import time
+    def warn(message):
+        real_warn(message)
+        said.set()
 
-        time.sleep(0.5)
+    monkeypatch.setattr(userfiles, "warn", warn)
+
+    def writer():  # writes once the reader has said it waits, however slowly the CLI started
+        said.wait(timeout=300)
         with open(fifo, "w") as fh:
             fh.write("time,lat,lon\n2026-12-24T22:00:00Z,45.5,7.25\n")
 
@@ -155,10 +160,7 @@ def test_longitude_above_180_is_read_in_the_0_360_convention_with_a_warning(caps
     assert warning_lines(err, "point") == ["geoillum point: warning: --lon 190 read as -170 (0–360° convention)"]
     rc, want, _ = run_cli(capsys, ["point", "--lat", "46.5", "--lon", "-170", *T0, "--json"])
     assert out == want
-
-
-def test_longitude_exactly_180_and_minus_180_are_silent(capsys):
-    for lon in ("180", "-180"):
+    for lon in ("180", "-180"):  # the edges of [-180, 180] are silent
         rc, _, err = run_cli(capsys, ["point", "--lat", "46.5", f"--lon={lon}", *T0])
         assert rc == 0 and err == ""
 
@@ -190,11 +192,8 @@ def test_utc_offset_not_in_use_is_refused_in_point(capsys, offset):
     refused(capsys, ["point", *PLACE, "--time", f"2026-06-21T10:00{offset}"], "--time", offset,
             "UTC offsets in use lie within −12:00…+14:00")
     refused(capsys, ["point", *PLACE, *T0, "--until", f"2026-06-21T12:00{offset}"], "--until", offset)
-
-
-def test_utc_offsets_at_the_limits_are_accepted(capsys):
-    for offset in ("+14:00", "-12:00", "+05:45"):
-        rc, _, err = run_cli(capsys, ["point", *PLACE, "--time", f"2026-06-21T10:00{offset}"])
+    for ok in ("+14:00", "-12:00", "+05:45"):  # the offsets in use are accepted silently
+        rc, _, err = run_cli(capsys, ["point", *PLACE, "--time", f"2026-06-21T10:00{ok}"])
         assert rc == 0 and err == ""
 
 
@@ -222,13 +221,9 @@ def test_leap_second_is_read_as_the_next_minute_with_a_warning(capsys, tmp_path)
 def test_year_outside_minus_4712_to_9999_is_refused(capsys, tmp_path, when):
     refused(capsys, ["point", *PLACE, f"--time={when}"], "--time", when, "-4712..9999")
     refused(capsys, ["validate", write_config(tmp_path, f"['{when}']")], "times.0 (line 2)", "-4712..9999")
-
-
-def test_the_first_and_last_years_are_accepted(capsys):
-    for when in ("-4712-01-01T12:00Z", "9999-12-31T23:59:59Z"):
-        rc, out, err = run_cli(capsys, ["point", *PLACE, f"--time={when}", "--json"])
-        assert rc == 0, err
-        assert "Traceback" not in err
+    for ok in ("-4712-01-01T12:00Z", "9999-12-31T23:59:59Z"):  # the first and last years are read
+        rc, _, err = run_cli(capsys, ["point", *PLACE, f"--time={ok}", "--json"])
+        assert rc == 0 and "Traceback" not in err, err
 
 
 def test_date_outside_1950_2050_warns_once_with_the_measured_accuracy(capsys, tmp_path):
@@ -242,12 +237,9 @@ def test_date_outside_1950_2050_warns_once_with_the_measured_accuracy(capsys, tm
                                                            "end: 2100-01-02T00:00Z, step: 1h}")])
     assert rc == 0
     assert len([ln for ln in warning_lines(err, "validate") if "1950–2050" in ln]) == 1
-
-
-def test_dates_inside_1950_2050_are_silent(capsys):
     rc, _, err = run_cli(capsys, ["point", *PLACE, "--time", "1950-01-01T00:00Z", "--until", "2050-12-31T00:00Z",
                                   "--step", "3650d"])
-    assert rc == 0 and err == ""
+    assert rc == 0 and err == ""  # inside 1950–2050: silent
 
 
 def test_far_date_accuracy_that_the_warning_states_is_measured_against_erfa():
@@ -364,12 +356,11 @@ def test_csv_with_place_or_time_arguments_is_refused(capsys, tmp_path, extra):
     refused(capsys, ["point", "--csv", f, *extra], "--csv", extra[0])
 
 
-@pytest.mark.parametrize("form", ["space", "equals"])
-def test_negative_step_reaches_our_own_check(capsys, form):
-    step = ["--step", "-15min"] if form == "space" else ["--step=-15min"]
-    err = refused(capsys, ["point", *PLACE, *T0, "--until", "2026-06-21T12:00Z", *step], "--step", "-15min",
-                  "must be positive")
+def test_negative_step_reaches_our_own_check(capsys):
+    base = ["point", *PLACE, *T0, "--until", "2026-06-21T12:00Z"]
+    err = refused(capsys, base + ["--step", "-15min"], "--step", "-15min", "must be positive")
     assert "expected one argument" not in err
+    assert refused(capsys, base + ["--step=-15min"]) == err  # the same words as the = form
 
 
 def test_negative_year_and_numbers_after_a_space_are_values(capsys):
@@ -417,6 +408,8 @@ def test_dem_smaller_than_3x3_is_refused_before_a_run(capsys, tmp_path, n):
     cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 'out' / 's.exr'}\n")
     refused(capsys, ["run", cfg], str(dem), f"{n}×{n} cells", "3×3")
     assert not (tmp_path / "out").exists()
+    rc, out, _ = run_cli(capsys, ["info", dem])  # info still describes the file
+    assert rc == 0 and f"{n} x {n} cells" in out
 
 
 def test_dem_without_a_3x3_block_of_valid_cells_is_refused(capsys, tmp_path):
@@ -424,16 +417,10 @@ def test_dem_without_a_3x3_block_of_valid_cells_is_refused(capsys, tmp_path):
     cfg = tmp_path / "run.yaml"
     cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 's.exr'}\n")
     refused(capsys, ["run", cfg], str(dem), "no 3×3 block of valid", "nodata")
-
-
-def test_3x3_dem_runs_and_info_still_describes_a_1x1_file(capsys, tmp_path):
-    dem = _tiny_dem(tmp_path / "three.tif", 3)
-    cfg = tmp_path / "run.yaml"
-    cfg.write_text(f"dem: {dem}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 's.exr'}\n")
+    three = _tiny_dem(tmp_path / "three.tif", 3)  # exactly one full stencil: runs
+    cfg.write_text(f"dem: {three}\ntimes: [2026-06-21T10:00:00Z]\noutput:\n  path: {tmp_path / 's.exr'}\n")
     rc, _, err = run_cli(capsys, ["run", cfg, "--no-progress"])
     assert rc == 0, err
-    rc, out, err = run_cli(capsys, ["info", _tiny_dem(tmp_path / "one.tif", 1)])
-    assert rc == 0 and "1 x 1 cells" in out
 
 
 @pytest.mark.parametrize("dem", ["builtin:jacksboro", "file"])
@@ -484,6 +471,11 @@ def test_preview_time_outside_the_run_is_refused(capsys, tmp_path, command):
                   "2026-06-21T10:00:00Z to 2026-06-21T12:00:00Z")
     assert "times.0" not in err  # 11:20 is within half a step (30 min) of 11:00
     assert not (tmp_path / "out").exists()
+    if command == "run":  # a time within half a step of a timestep runs
+        cfg = _previews_config(tmp_path, "[2026-06-21T10:00Z, 2026-06-21T22:00Z]", "[2026-06-21T15:59Z]")
+        rc, _, err = run_cli(capsys, ["run", cfg, "--no-progress"])
+        assert rc == 0, err
+        assert (tmp_path / "out" / "s_previews" / "2026-06-21T10-00-00Z.png").exists()
 
 
 def test_preview_time_outside_a_night_is_refused_before_terrain_work(capsys, tmp_path, monkeypatch):
@@ -497,13 +489,6 @@ def test_preview_time_outside_a_night_is_refused_before_terrain_work(capsys, tmp
     rc, _, err = run_cli(capsys, ["validate", cfg])
     assert rc == 0, err  # a night's times need the DEM's centre: the run checks them
     refused(capsys, ["run", cfg], "output.previews.times.0 (line 7)", "2026-06-25T01:00:00Z", "go from 2026-06-22")
-
-
-def test_preview_times_within_half_a_step_run(capsys, tmp_path):
-    cfg = _previews_config(tmp_path, "[2026-06-21T10:00Z, 2026-06-21T22:00Z]", "[2026-06-21T15:59Z]")
-    rc, out, err = run_cli(capsys, ["run", cfg, "--no-progress"])
-    assert rc == 0, err
-    assert (tmp_path / "out" / "s_previews" / "2026-06-21T10-00-00Z.png").exists()
 
 
 def test_info_crs_that_pyproj_does_not_know_is_refused(capsys, tmp_path):
