@@ -19,12 +19,13 @@ from . import __version__
 from .chain import extinction_coefficient
 from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
 from .ephemeris import compute_ephemeris
-from .errors import DEMError, InputError
+from .errors import DEMError, InputError, OutputError
 from .plan import RunPlan, make_plan
 from .scene import Scene
 from .timescale import jd_to_iso
 from .io import safety
 from .io.part_names import part_name_for_time
+from .io.space import needs_space
 from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
 
 LUX_CHANNELS = ("sun.lux", "moon.lux", "stars.lux", "sky.lux")
@@ -342,8 +343,33 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
     try:
         return _run_started(cfg, js, summary, stages, t0, backend=backend, progress=progress,
                             stream=stream or sys.stderr)
+    except OutputError as exc:
+        if needs_space(exc):  # a full disk: say how much space the rerun needs
+            raise _space_error(exc, cfg, js) from exc
+        raise
     finally:
         js.release()
+
+
+def _space_error(exc, cfg, js: JobStart):
+    """``exc`` (a full disk) restated with the free space the run still needs (:mod:`geoillum.io.space`)."""
+    from .io.part_names import file_token_for_part
+    from .io.space import run_space_error
+
+    out = cfg.output
+    tokens = [file_token_for_part(part_name_for_time(jd_to_iso(tp.jd))) for tp in js.plan.timesteps]
+    if js.tiles is not None:  # each tile's parts in its own hidden folder (finished tiles have none)
+        cache = pathlib.Path(js.tiles.folder)
+        parts = [p for t in tokens for p in cache.glob(f".*.parts/*_{t}.exr")]
+        n_done = len(parts) // max(1, len(js.tiles.windows))
+    else:
+        cache = js.cache if out.layout == "multipart" else js.out_path.parent
+        parts = [cache / f"{js.out_path.stem}_{t}.exr" for t in tokens]
+        parts = [p for p in parts if p.is_file()]
+        n_done = len(parts)
+    exports = sum(1 for x in (out.netcdf, out.zarr, out.geotiff) if x)
+    return run_space_error(exc, cache=cache, part_paths=parts, n_timesteps=len(js.plan.timesteps), n_done=n_done,
+                           stack=out.layout == "multipart", exports=exports, out_path=js.out_path)
 
 
 def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: float, *, backend, progress, stream):
@@ -372,7 +398,6 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
     # with tiles the night summary is each tile's own, made when the tile is finished
     night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None
     hours = durations_h(jd)
-    gis = GisExports(cfg, georef, terrain, common)
     owner = {k: common[k] for k in (safety.OWNER_ATTR, "geoillum:fingerprint")}
     previews = Previews(cfg, terrain, dem, plan, owner=owner) if out.previews.enabled else None
     if tiles is not None:
@@ -381,6 +406,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
         writer = ExrStackWriter(out_path, georef=georef, layout=out.layout.replace("_", "-"),
                                 pixel_type=out.pixel_type, compression=out.compression, attributes=common,
                                 cache_dir=cache)
+    gis = GisExports(cfg, georef, terrain, common)  # last: its NetCDF temp is removed by the except below
     try:
         if not writer.has_part("terrain"):
             tchan = {"elevation": terrain.elevation_m, "slope_deg": terrain.slope_deg, "aspect_deg": terrain.aspect_deg}
@@ -428,15 +454,15 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
             with stages("write"):
                 writer.pixel_type = pixel_types(out.pixel_type, night.channels())
                 writer.add_summary(night)
+        with stages("write.assemble"):
+            if tiles is not None:
+                writer.close(version=__version__, stack_path=out_path)
+                summary.tiles = {"tiles": len(writer.all), "reused": writer.reused, "folder": tiles.folder}
+            else:
+                writer.close()
     except BaseException:
         gis.abort()  # finished timestep parts stay in the cache: a rerun resumes from them
         raise
-    with stages("write.assemble"):
-        if tiles is not None:
-            writer.close(version=__version__, stack_path=out_path)
-            summary.tiles = {"tiles": len(writer.all), "reused": writer.reused, "folder": tiles.folder}
-        else:
-            writer.close()
     if tiles is not None:
         summary.outputs.append(str(tiles.manifest_path))
     else:
@@ -452,6 +478,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
 def _up_to_date(out_path, out, fp, plan) -> bool:
     """True when a finished multipart stack of this very run is already in place."""
     from .io.exr import part_name_for_time, read_exr_headers
+    from .io.exr_header import incomplete
 
     if out.layout != "multipart" or not out_path.is_file():
         return False
@@ -462,6 +489,8 @@ def _up_to_date(out_path, out, fp, plan) -> bool:
         return False
     try:
         headers = read_exr_headers(out_path)
+        if incomplete(out_path) is not None:
+            return False  # cut short (a copy that stopped): recompute and replace it atomically
     except InputError:
         return False  # a foreign or broken file: recompute and replace it atomically
     names = [h.get("name") or h.get("oiio:subimagename") for h in headers]

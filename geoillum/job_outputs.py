@@ -73,7 +73,13 @@ class GisExports:
             getattr(it, "abort", lambda: None)()
 
     def close(self):
-        out = [str(it.close()) for it in self.items]
+        out = []
+        try:
+            for it in self.items:
+                out.append(str(it.close()))
+        except BaseException:
+            self.abort()  # the exports not closed yet leave no temp file (a closed one has none)
+            raise
         if self.geotiff_dir is not None:
             out.append(str(self.geotiff_dir))
         return out

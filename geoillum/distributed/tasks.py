@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import tiling
 from ..errors import OutputError
+from ..io.space import write_error
 
 __all__ = ["Spec", "terrain_task", "light_task", "terrain_tile_task", "light_tile_task", "finish_tile_task"]
 
@@ -56,9 +57,16 @@ def save_npz(path, arrays):
     """
     path = pathlib.Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        err = write_error(path, "run-cache file", exc) if isinstance(exc, OSError) else exc
+        tmp.unlink(missing_ok=True)
+        if err is exc:
+            raise
+        raise err from exc
 
 
 def _readable(path):

@@ -48,8 +48,10 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from .atomic import atomic_path, check_writable_folder
-from .exr_header import _Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, read_exr_headers
+from .exr_header import (_Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, incomplete,
+                         read_exr_headers)
 from .georef import Georef
+from .space import write_error
 from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time,
                          time_from_part_name)
 from .stack import open_stack
@@ -151,6 +153,24 @@ def _pixels(channels, names) -> np.ndarray:
     return np.stack([np.asarray(channels[n], dtype=np.float32) for n in names], axis=-1)
 
 
+def _finish_exr(out, tmp, final, needed_bytes) -> None:
+    """Close OpenImageIO's writer and make sure the whole file reached the disk.
+
+    OpenImageIO reports a failed write by returning False (no exception, no errno), and a
+    failed last flush not at all: on a full disk ``close()`` can return True with the file
+    cut short.  So the file is checked (every chunk inside it) before it may be renamed.
+    """
+    ok = out.close()
+    why = None if ok else (out.geterror() or "OpenImageIO could not finish the file")
+    if why is None:
+        try:
+            why = incomplete(tmp)
+        except InputError as exc:
+            why = str(exc)
+    if why is not None:
+        raise write_error(final, "EXR", f"the file was not written completely ({why})", needed_bytes=needed_bytes)
+
+
 def _exr_output(tmp, final):
     """An OpenImageIO EXR writer for the temp file ``tmp`` of ``final``."""
     import OpenImageIO as oiio
@@ -199,9 +219,11 @@ def write_part_file(
         out = _exr_output(tmp, final)
         try:
             if not out.open(str(tmp), spec) or not out.write_image(pixels):
-                raise OutputError(f"cannot write EXR {str(final)!r}: {out.geterror()}")
-        finally:
+                raise write_error(final, "EXR", out.geterror(), needed_bytes=pixels.nbytes)
+        except BaseException:
             out.close()
+            raise
+        _finish_exr(out, tmp, final, pixels.nbytes)
         _patch_doubles(tmp, [patches])
     return final
 
@@ -252,8 +274,11 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
             raise InputError(f"part names must be unique in a multi-part EXR, got {names!r}")
         try:
             with atomic_path(path) as tmp:
-                if not assemble_raw(tmp, part_files, names):
-                    raise _NotRaw  # atomic_path removes the temp file
+                try:
+                    if not assemble_raw(tmp, part_files, names):
+                        raise _NotRaw  # atomic_path removes the temp file
+                except OSError as exc:  # a full disk: ENOSPC from write() or close()
+                    raise write_error(path, "EXR", exc) from exc
             return pathlib.Path(path)
         except _NotRaw:
             pass
@@ -282,27 +307,52 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
     if len(set(names)) != len(names):
         raise InputError(f"part names must be unique in a multi-part EXR, got {names!r}")
     final = pathlib.Path(path)
+    needed = sum(pf.stat().st_size for pf in part_files)
     with atomic_path(final) as tmp:
         out = _exr_output(tmp, final)
         try:
             if not out.open(str(tmp), specs):
-                raise OutputError(f"cannot write EXR {str(final)!r}: {out.geterror()}")
+                raise write_error(final, "EXR", out.geterror(), needed_bytes=needed)
             for i, (pf, spec) in enumerate(zip(part_files, specs)):
                 if i and not out.open(str(tmp), spec, "AppendSubimage"):
-                    raise OutputError(f"cannot append part {names[i]!r} to {str(final)!r}: {out.geterror()}")
+                    raise write_error(final, "EXR", f"cannot append part {names[i]!r}: {out.geterror()}",
+                                      needed_bytes=needed)
                 inp = oiio.ImageInput.open(str(pf))
                 try:
                     # copy_image moves the compressed chunks as they are when the part's
                     # layout and compression match (no decode/encode); otherwise it decodes
                     # and re-encodes this one part.
                     if not out.copy_image(inp):
-                        raise OutputError(f"cannot copy part {str(pf)!r} into {str(final)!r}: {out.geterror()}")
+                        raise write_error(final, "EXR", f"cannot copy part {str(pf)!r}: {out.geterror()}",
+                                          needed_bytes=needed)
                 finally:
                     inp.close()
-        finally:
+        except BaseException:
             out.close()
+            raise
+        _finish_exr(out, tmp, final, needed)
         _patch_doubles(tmp, patches)
     return final
+
+
+def _not_this_part(path, name: str, fingerprint) -> str | None:
+    """Why the finished part file ``path`` cannot be reused as part ``name`` of this run, or None."""
+    try:
+        (header, *rest) = _read_header_attrs(path)
+        why = incomplete(path)
+    except InputError as exc:
+        return f"not a readable EXR part ({exc})"
+    if why is not None:
+        return f"a truncated part file ({why})"
+    if rest:
+        return "a multi-part file, not a part file"
+    got = header[PART_ATTR].value if PART_ATTR in header else None
+    if got != name:
+        return f"holds part {got!r}, not {name!r}"
+    fp = header["geoillum:fingerprint"].value if "geoillum:fingerprint" in header else None
+    if fingerprint is not None and fp != fingerprint:
+        return f"a part of another run (fingerprint {fp!r}, this run's is {fingerprint!r})"
+    return None
 
 
 class ExrStackWriter:
@@ -346,6 +396,7 @@ class ExrStackWriter:
         else:
             self.cache_dir = None
         self._parts: dict[str, pathlib.Path] = {}
+        self._rejected: set = set()  # (file, why) of part files has_part refused
 
     def part_path(self, name: str) -> pathlib.Path:
         """File of part ``name``: the cache file (multipart) or the final file (per-timestep)."""
@@ -353,16 +404,26 @@ class ExrStackWriter:
         return (self.cache_dir / fname) if self.cache_dir else self.path.with_name(fname)
 
     def has_part(self, name: str) -> bool:
-        """True when part ``name`` was already written (resume); it is then added to the stack."""
+        """True when part ``name`` was already written (resume); it is then added to the stack.
+
+        The file must be whole (:func:`~geoillum.io.exr_header.incomplete`: every pixel chunk
+        inside it) and this run's (its part name and, when the stack has one, its
+        ``geoillum:fingerprint``); a file cut short, foreign or of another run is said (a
+        warning) and computed again (the new part replaces it atomically).
+        """
         p = self.part_path(name)
-        if p.is_file():
-            try:
-                _read_header_attrs(p)
-            except InputError:
-                return False
-            self._parts[name] = p
-            return True
-        return False
+        if not p.is_file():
+            return False
+        why = _not_this_part(p, name, self.attributes.get("geoillum:fingerprint"))
+        if why is not None:
+            if (p, why) not in self._rejected:  # said once, however often a run asks
+                from ..errors import warn
+
+                self._rejected.add((p, why))
+                warn(f"{str(p)!r}: {why}; computing part {name!r} again")
+            return False
+        self._parts[name] = p
+        return True
 
     def write_part(self, name: str, channels: Mapping[str, np.ndarray],
                    attributes: Mapping[str, object] | None = None) -> pathlib.Path:

@@ -76,6 +76,11 @@ def _decode(typ: str, raw: bytes):
 
 def _parse_headers(buf, path) -> tuple[list[dict[str, _Attr]], int]:
     """Parse every part header of an EXR in ``buf``; return (headers, flags)."""
+    return _parse_headers_end(buf, path)[:2]
+
+
+def _parse_headers_end(buf, path) -> tuple[list[dict[str, _Attr]], int, int]:
+    """(headers, flags, offset of the first offset table) of the EXR in ``buf``."""
     if len(buf) < 8 or bytes(buf[:4]) != _MAGIC:
         raise InputError(f"{str(path)!r} is not an OpenEXR file (bad magic number): re-run the step that wrote it")
     flags = struct.unpack_from("<I", buf, 4)[0] & ~0xFF
@@ -109,10 +114,11 @@ def _parse_headers(buf, path) -> tuple[list[dict[str, _Attr]], int]:
         if pos >= len(buf):
             raise InputError(f"{str(path)!r} is a truncated OpenEXR file (multi-part header list)")
         if buf[pos] == 0:  # empty header: end of the header list
+            pos += 1
             break
     if not headers or "channels" not in headers[0]:
         raise InputError(f"{str(path)!r} is a corrupt OpenEXR file (no channel list)")
-    return headers, flags
+    return headers, flags, pos
 
 
 def _map_file(path):
@@ -142,6 +148,46 @@ def read_exr_headers(path) -> list[dict[str, object]]:
         mm.close()
         fh.close()
     return [{k: a.value for k, a in h.items()} for h in headers]
+
+
+def incomplete(path) -> str | None:
+    """Why the scanline EXR at ``path`` is incomplete, or None when every pixel chunk is there.
+
+    Cheap (the headers, the offset tables and 4-12 bytes per chunk; no pixel is decoded): a
+    file cut short (a copy that stopped, a write whose last flush failed) has an offset
+    table or a chunk that ends beyond the end of the file.  A tiled or deep file is not
+    checked (geoillum writes neither).  A missing or unparsable file is an ``InputError``.
+    """
+    fh, mm = _map_file(path)
+    try:
+        headers, flags, pos = _parse_headers_end(mm, path)
+        if flags & (_TILED_FLAG | _NON_IMAGE_FLAG):
+            return None
+        multi = bool(flags & _MULTIPART_FLAG)
+        for i, h in enumerate(headers):
+            if multi:
+                if "chunkCount" not in h:
+                    return f"part {i} has no chunkCount"
+                n = int(h["chunkCount"].value)
+            else:
+                if "dataWindow" not in h or "compression" not in h or h["compression"].value not in _LINES_PER_CHUNK:
+                    return None
+                _, ymin, _, ymax = h["dataWindow"].value
+                n = -(-(ymax - ymin + 1) // _LINES_PER_CHUNK[h["compression"].value])
+            if pos + 8 * n > len(mm):
+                return f"the offset table of part {i} ends at byte {pos + 8 * n}, beyond the file's {len(mm)}"
+            head = 12 if multi else 8  # [part number,] y, data size
+            for off in struct.unpack_from(f"<{n}Q", mm, pos):
+                if off < pos or off + head > len(mm):
+                    return f"a pixel chunk of part {i} starts at byte {off}, outside the file's {len(mm)}"
+                size = struct.unpack_from("<i", mm, off + head - 4)[0]
+                if size < 0 or off + head + size > len(mm):
+                    return f"a pixel chunk of part {i} ends at byte {off + head + size}, beyond the file's {len(mm)}"
+            pos += 8 * n
+        return None
+    finally:
+        mm.close()
+        fh.close()
 
 
 def _read_header_attrs(path) -> list[dict[str, _Attr]]:

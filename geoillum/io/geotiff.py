@@ -9,8 +9,9 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from ..errors import InputError, OutputError
+from ..errors import InputError
 from .atomic import atomic_path, check_writable_folder
+from .space import write_error
 from .cf import _check_layer, _split, units_for
 from .georef import Georef
 from .part_names import file_token_for_part, part_name_for_time
@@ -39,9 +40,38 @@ def write_geotiff(path, array: np.ndarray, *, georef: Georef, tags: Mapping[str,
                 dst.write(np.asarray(array, dtype=np.float32), 1)
                 if tags:
                     dst.update_tags(**{k: str(v) for k, v in tags.items()})
-        except rasterio.errors.RasterioIOError as exc:
-            raise OutputError(f"cannot write GeoTIFF {str(final)!r}: {exc}") from exc
+        except (rasterio.errors.RasterioError, OSError) as exc:  # "Write failed" on a full disk: no errno
+            raise write_error(final, "GeoTIFF", exc, needed_bytes=4 * georef.width * georef.height) from exc
+        why = _incomplete(tmp)
+        if why is not None:
+            raise write_error(final, "GeoTIFF", f"the file was not written completely ({why})",
+                              needed_bytes=4 * georef.width * georef.height)
     return final
+
+
+def _incomplete(path) -> str | None:
+    """Why the GeoTIFF at ``path`` is cut short, or None when every block lies inside the file.
+
+    GDAL reports a write that failed while the file is closed (its last flush on a full disk)
+    nowhere: the file opens, but its last blocks end beyond the end of the file.  Cheap: the
+    block offsets and sizes of the directory, no pixel decoded.
+    """
+    import rasterio
+
+    size = pathlib.Path(path).stat().st_size
+    try:
+        with rasterio.open(path) as ds:
+            for b in ds.indexes:
+                for (row, col), _ in ds.block_windows(b):
+                    off = ds.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=b)
+                    n = ds.get_tag_item(f"BLOCK_SIZE_{col}_{row}", "TIFF", bidx=b)
+                    if off is None or n is None:
+                        return f"block ({row}, {col}) of band {b} was not written"
+                    if int(off) + int(n) > size:
+                        return f"block ({row}, {col}) of band {b} ends at byte {int(off) + int(n)}, beyond the file's {size}"
+    except rasterio.errors.RasterioError as exc:
+        return str(exc)
+    return None
 
 
 def write_geotiffs(ds, folder, stem: str, *, layers: Iterable[str] | None = None) -> list[pathlib.Path]:

@@ -21,13 +21,15 @@ re-exported here.
 from __future__ import annotations
 
 import contextlib
+import os
 import pathlib
 from collections.abc import Mapping
 
 import numpy as np
 
-from ..errors import InputError, OutputError
+from ..errors import GeoillumError, InputError
 from .atomic import temp_name, _remove, _replace
+from .space import write_error
 from .cf import (TIME_CALENDAR, TIME_UNITS, _attr_value, _check_layer, _seconds, _split, _target, _var_attrs,
                  grid_mapping_attrs, units_for, xy_coord_attrs)
 from .geotiff import write_geotiff, write_geotiffs
@@ -48,6 +50,21 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- NetCDF
+def _failed(path, what, exc, needed_bytes=0):
+    """A writer library's exception (netCDF4's ``RuntimeError("NetCDF: HDF error")``, Zarr's
+    ``OSError(ENOSPC)``...) as an ``OutputError`` naming ``path``; geoillum's own errors and
+    ``KeyboardInterrupt`` pass through.  Call it before the temp output is removed."""
+    if isinstance(exc, GeoillumError) or not isinstance(exc, Exception):
+        return exc
+    return write_error(path, what, exc, needed_bytes=needed_bytes)
+
+
+def _reraise(err, exc):
+    if err is exc:
+        raise exc
+    raise err from exc
+
+
 class _Atomic:
     """Context manager for the appenders: ``close()`` on success, ``abort()`` on an exception
     (the temp output is removed and any existing output stays untouched)."""
@@ -118,9 +135,10 @@ class NetCDFAppender(_Atomic):
                 _check_layer(name, arr, georef)
                 v = self._create(name, ("y", "x"))
                 v[:, :] = np.asarray(arr, dtype=np.float32)
-        except BaseException:
+        except BaseException as exc:
+            err = _failed(self.path, "NetCDF", exc, 4 * georef.height * georef.width * (1 + len(static or {})))
             self._abort()
-            raise
+            _reraise(err, exc)
 
     def _create(self, name, dims):
         kw = {"zlib": self.complevel > 0, "complevel": max(self.complevel, 1), "fill_value": np.float32(np.nan)}
@@ -157,9 +175,10 @@ class NetCDFAppender(_Atomic):
                 nc[name][k, :, :] = np.asarray(arr, dtype=np.float32)
             for name in self._coords:
                 nc[name][k] = float((coords or {}).get(name, np.nan))
-        except BaseException:
+        except BaseException as exc:
+            err = _failed(self.path, "NetCDF", exc, 4 * self.georef.height * self.georef.width * len(layers))
             self._abort()
-            raise
+            _reraise(err, exc)
 
     def abort(self):
         """Remove the temp file; an existing output stays untouched."""
@@ -168,16 +187,21 @@ class NetCDFAppender(_Atomic):
     def _abort(self):
         with contextlib.suppress(Exception):
             self.nc.close()
+        # a close that failed (a full disk) leaves HDF5 holding the file open: empty it, so that
+        # removing it frees the space now, not when the process exits
+        with contextlib.suppress(OSError):
+            os.truncate(self.tmp, 0)
         _remove(self.tmp)
 
     def close(self) -> pathlib.Path:
         """Close and rename into place; returns the final path."""
         try:
-            self.nc.close()
+            self.nc.close()  # HDF5 flushes here: a full disk fails here too
             _replace(self.tmp, self.path)
-        except OSError as exc:
-            _remove(self.tmp)
-            raise OutputError(f"cannot write NetCDF {str(self.path)!r}: {exc}") from exc
+        except BaseException as exc:
+            err = _failed(self.path, "NetCDF", exc)
+            self._abort()
+            _reraise(err, exc)
         return self.path
 
 
@@ -245,9 +269,10 @@ class ZarrAppender(_Atomic):
             else:
                 ds.to_zarr(str(self.tmp), append_dim="time", consolidated=True, **kw)
             self._n += 1
-        except BaseException:
+        except BaseException as exc:
+            err = _failed(self.path, "Zarr store", exc, 4 * self.georef.height * self.georef.width * len(layers))
             _remove(self.tmp)
-            raise
+            _reraise(err, exc)
 
     def close(self) -> pathlib.Path:
         """Rename the store into place; returns the final path."""
@@ -255,9 +280,10 @@ class ZarrAppender(_Atomic):
             raise InputError(f"Zarr store {str(self.path)!r} has no timesteps: call append() at least once")
         try:
             _replace(self.tmp, self.path)
-        except OSError as exc:
+        except BaseException as exc:
+            err = _failed(self.path, "Zarr store", exc)
             _remove(self.tmp)
-            raise OutputError(f"cannot write Zarr store {str(self.path)!r}: {exc}") from exc
+            _reraise(err, exc)
         return self.path
 
     def abort(self):

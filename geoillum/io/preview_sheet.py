@@ -42,8 +42,10 @@ def _atomic_save(path, save) -> pathlib.Path:
     with atomic_path(path) as tmp:
         try:
             save(str(tmp))
-        except OSError as exc:
-            raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+        except OSError as exc:  # a full disk: ENOSPC
+            from .space import write_error
+
+            raise write_error(path, "picture", exc) from exc
     return path
 
 

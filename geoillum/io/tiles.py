@@ -238,12 +238,14 @@ class TileStack:
 
     def finished(self) -> bool:
         """True when the tile file holds exactly this run's parts (names, fingerprint, window)."""
-        from .exr_header import read_exr_headers
+        from .exr_header import incomplete, read_exr_headers
 
         if not self.path.is_file():
             return False
         try:
             headers = read_exr_headers(self.path)
+            if incomplete(self.path) is not None:  # a tile file cut short is computed again
+                return False
         except InputError:
             return False
         names = [h.get("name") or h.get("oiio:subimagename") for h in headers]

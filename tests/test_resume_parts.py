@@ -1,0 +1,129 @@
+"""Resume from a part cache that holds a bad file (issue 12): a part cut short (a copy that stopped)
+or a part of another run put there by hand is found, said and computed again — never reused,
+never a crash; and a stack cut short is not taken for a finished one.
+"""
+from __future__ import annotations
+
+import pathlib
+import shutil
+import textwrap
+
+import numpy as np
+import pytest
+
+import geoillum
+from geoillum import engine, job
+from geoillum.config import load_config
+from geoillum.errors import GeoillumWarning
+from geoillum.io.exr_header import incomplete
+
+TIMES = "[2026-09-22T00:00:00Z, 2026-09-22T01:00:00Z, 2026-09-22T02:00:00Z, 2026-09-22T03:00:00Z]"
+
+
+def _config(folder: pathlib.Path, scene="{preset: planning}") -> pathlib.Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / "run.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        dem: {{path: builtin:jacksboro, bbox: [-84.3, 36.55, -84.2, 36.65]}}
+        times: {TIMES}
+        scene: {scene}
+        output:
+          path: out/stack.exr
+        """))
+    return p
+
+
+def _pixels(path):
+    ds = geoillum.open_stack(path)
+    return {k: np.asarray(ds[k].values) for k in ds.data_vars}
+
+
+def _assert_same_pixels(a, b):
+    pa, pb = _pixels(a), _pixels(b)
+    assert pa.keys() == pb.keys()
+    for k in pa:
+        np.testing.assert_array_equal(pa[k], pb[k], err_msg=k)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("reference")
+    job.run_job(load_config(_config(d)), progress=False)
+    return d / "out" / "stack.exr"
+
+
+def _interrupted(folder, monkeypatch, scene="{preset: planning}", after=3):
+    """A run stopped (Ctrl-C) after ``after`` timesteps: their parts are in the cache."""
+    cfg = _config(folder, scene)
+    real, calls = engine.light_timestep, {"n": 0}
+
+    def stop(*a, **k):
+        calls["n"] += 1
+        if calls["n"] > after:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(job, "light_timestep", stop)
+    with pytest.raises(KeyboardInterrupt):
+        job.run_job(load_config(cfg), progress=False)
+    monkeypatch.setattr(job, "light_timestep", real)
+    return cfg, next((folder / "out").glob(".stack.exr.*.parts"))
+
+
+def test_a_truncated_part_and_a_part_of_another_run_are_computed_again(tmp_path, monkeypatch, reference):
+    cfg, cache = _interrupted(tmp_path / "run", monkeypatch)
+    parts = sorted(cache.glob("stack_2026-*.exr"))
+    assert len(parts) == 3
+    cut, foreign, good = parts
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size * 2 // 3])  # a copy that stopped: header intact
+    # the same part (same name, same time) of a run with another scene, copied in by hand
+    _, other = _interrupted(tmp_path / "other", monkeypatch, scene="{preset: planning, moon: {enabled: false}}")
+    shutil.copyfile(other / foreign.name, foreign)
+    with pytest.warns(GeoillumWarning) as seen:
+        s = job.run_job(load_config(cfg), progress=False)
+    said = [str(w.message) for w in seen]
+    assert any(cut.name in m and "truncated part file" in m and "computing part" in m for m in said), said
+    assert any(foreign.name in m and "a part of another run (fingerprint" in m for m in said), said
+    assert sum(cut.name in m for m in said) == 1  # said once, though the run asks twice
+    assert s.resumed == ["2026-09-22T02:00:00Z"] and good.name.endswith("02-00-00Z.exr")
+    assert s.computed == ["2026-09-22T00:00:00Z", "2026-09-22T01:00:00Z", "2026-09-22T03:00:00Z"]
+    _assert_same_pixels(tmp_path / "run" / "out" / "stack.exr", reference)
+
+
+def test_a_stack_cut_short_is_not_up_to_date_and_is_written_again(tmp_path, reference):
+    cfg = load_config(_config(tmp_path))
+    job.run_job(cfg, progress=False)
+    out = tmp_path / "out" / "stack.exr"
+    assert job.run_job(cfg, progress=False).up_to_date
+    out.write_bytes(out.read_bytes()[:-1000])  # the last chunk cut: the headers still read
+    assert geoillum.io.exr.read_exr_headers(out)
+    assert "beyond the file's" in incomplete(out)
+    s = job.run_job(cfg, progress=False)
+    assert not s.up_to_date and len(s.computed) == 4
+    assert incomplete(out) is None
+    _assert_same_pixels(out, reference)
+
+
+def test_incomplete_finds_a_cut_or_a_zeroed_offset_table_in_single_and_multi_part_files(tmp_path, reference):
+    from geoillum.io.exr import assemble_multipart, write_part_file
+    from geoillum.io.georef import Georef
+
+    g = Georef.from_dataset(geoillum.open_stack(reference))
+    rng = np.random.default_rng(1)
+    ch = {"a": rng.random((g.height, g.width)).astype(np.float32)}
+    single = write_part_file(tmp_path / "p.exr", "terrain", ch, georef=g)
+    multi = assemble_multipart(tmp_path / "m.exr", [single, write_part_file(tmp_path / "q.exr", "q", ch, georef=g)])
+    for f in (single, multi, reference):
+        assert incomplete(f) is None, f
+        data = f.read_bytes()
+        for cut in (len(data) - 1, len(data) // 2):
+            (tmp_path / "cut.exr").write_bytes(data[:cut])
+            assert incomplete(tmp_path / "cut.exr") is not None, (f.name, cut)
+    # an offset table never filled in (a writer killed before its close): zeros
+    from geoillum.io.exr_header import _parse_headers_end
+
+    data = bytearray(single.read_bytes())
+    _, _, pos = _parse_headers_end(bytes(data), single)
+    data[pos:pos + 8] = bytes(8)
+    (tmp_path / "zeros.exr").write_bytes(bytes(data))
+    assert "outside the file" in incomplete(tmp_path / "zeros.exr")
