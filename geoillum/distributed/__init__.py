@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import shutil
 
+from ..io.atomic import remove_temps
 from ..job import RunSummary, run_job
 from .backend import BATCH_TIMESTEPS, RETRIES, DaskBackend, TaskRunner, stage_inputs
 from .scheduler import WARM_PRELOAD, connect, local_cluster
@@ -83,11 +84,13 @@ def run_distributed(cfg, *, scheduler, progress: bool = True, stream=None, dry_r
     if dry_run:
         return run_job(cfg, dry_run=True, progress=progress, stream=stream)
     client, owned = connect(scheduler)
+    folders = []  # where the workers write: swept of temp files once our own cluster is closed
     try:
         if cfg.output.tiles.enabled:
             return run_tiles(cfg, client, chunk=chunk, batch=batch, retries=retries, progress=progress,
-                             stream=stream, kill_once=_kill_once)
-        backend = DaskBackend(client, chunk=chunk, batch=batch, retries=retries, kill_once=_kill_once)
+                             stream=stream, kill_once=_kill_once, folders=folders)
+        backend = DaskBackend(client, chunk=chunk, batch=batch, retries=retries, kill_once=_kill_once,
+                              folders=folders)
         summary = run_job(cfg, progress=progress, stream=stream, backend=backend)
         if backend.folder is None:  # the stack was up to date: nothing was submitted
             summary.tasks = {"chunks": 0, "terrain_computed": 0, "terrain_reused": 0, "light_computed": 0,
@@ -108,3 +111,7 @@ def run_distributed(cfg, *, scheduler, progress: bool = True, stream=None, dry_r
             client.close()
             if cluster is not None:
                 cluster.close()
+            # a worker killed mid-write (Ctrl-C or SIGTERM sent to the whole process group, a
+            # worker lost) runs no cleanup: no process writes there now, so remove its temp files
+            for f in folders:
+                remove_temps(f)

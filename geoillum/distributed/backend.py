@@ -152,17 +152,20 @@ class _FullTerrain:
 class DaskBackend(TaskRunner):
     """The ``backend`` of :func:`geoillum.job.run_job` that runs chunks on a dask cluster (one stack)."""
 
-    def __init__(self, client, *, chunk=None, batch=None, retries=RETRIES, kill_once=None):
+    def __init__(self, client, *, chunk=None, batch=None, retries=RETRIES, kill_once=None, folders=None):
         super().__init__(client, retries=retries)
         self.chunk_arg = chunk
         self.batch = int(batch or BATCH_TIMESTEPS)
         self.kill_once = kill_once
+        self.folders = folders  #: a list that gets the folder the workers write in, or None
 
     # -- run_job hooks ---------------------------------------------------------------
     def prepare(self, cfg, dem, geom, plan, eph, stages, *, k_norm, cache, summary):
         self.summary, self.plan = summary, plan
         spec, self.chunks, self.folder = stage_inputs(cfg, dem, geom, stages, k_norm=k_norm, cache=cache,
                                                       chunk=self.chunk_arg, kill_once=self.kill_once)
+        if self.folders is not None:
+            self.folders.append(self.folder)
         self.chunk = int(self.chunk_arg or spec.block)
         ny, nx = dem.shape
         # unique per run: a resumed run finds its finished tasks by their files, never by key

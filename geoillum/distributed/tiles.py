@@ -24,12 +24,16 @@ __all__ = ["run_tiles", "TileRun"]
 
 
 def run_tiles(cfg, client, *, chunk=None, batch=None, retries=RETRIES, progress=True, stream=None,
-              kill_once=None) -> RunSummary:
-    """Run a config with ``output.tiles`` on ``client``'s cluster; see the module docstring."""
+              kill_once=None, folders=None) -> RunSummary:
+    """Run a config with ``output.tiles`` on ``client``'s cluster; see the module docstring.
+
+    ``folders``: a list that gets the folders the workers write in (the run cache, the tiles)."""
     stream = stream or sys.stderr
     t0 = time.perf_counter()
     stages = Stages()
     js = start_job(cfg, stages)
+    if folders is not None:
+        folders += [js.cache, js.tiles.folder]
     try:
         return _run_tiles(cfg, client, js, stages, t0, chunk=chunk, batch=batch, retries=retries,
                           progress=progress, stream=stream, kill_once=kill_once)

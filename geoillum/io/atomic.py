@@ -10,13 +10,14 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
+import re
 import shutil
 import uuid
 from collections.abc import Iterator
 
 from ..errors import OutputError
 
-__all__ = ["atomic_path", "check_writable_folder", "temp_name"]
+__all__ = ["atomic_path", "check_writable_folder", "temp_name", "remove_temps"]
 
 
 def temp_name(final_path: pathlib.Path) -> pathlib.Path:
@@ -28,6 +29,28 @@ def temp_name(final_path: pathlib.Path) -> pathlib.Path:
     suffix = "".join(final_path.suffixes[-1:])
     stem = final_path.name[: len(final_path.name) - len(suffix)] if suffix else final_path.name
     return final_path.with_name(f".{stem}.tmp-{uuid.uuid4().hex[:8]}{suffix}")
+
+
+#: names of the temp files geoillum writers use: :func:`temp_name` (and its ``.old`` aside),
+#: and the run-cache files of a distributed run (``.terrain_r0000c0000.npz.1234.tmp``)
+_TEMP_RE = re.compile(r"^\..+\.tmp-[0-9a-f]{8}(\.[^.]+)?(\.old)?$|^\..+\.tmp$")
+
+
+def remove_temps(folder) -> list[pathlib.Path]:
+    """Remove the temp files and folders that killed writers left anywhere under ``folder``.
+
+    Only for folders no live process writes in any more (a distributed run calls it once its
+    own local cluster is closed: a worker killed by a signal runs no cleanup).  Returns what
+    was removed.
+    """
+    folder = pathlib.Path(folder)
+    if not folder.is_dir():
+        return []
+    found = [p for p in folder.rglob(".*") if _TEMP_RE.match(p.name)]
+    found = [p for p in found if not any(q in p.parents for q in found)]  # a temp folder's content goes with it
+    for p in found:
+        _remove(p)
+    return found
 
 
 def check_writable_folder(folder: pathlib.Path) -> None:
