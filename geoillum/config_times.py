@@ -99,11 +99,12 @@ def instant_jd(text: str, timezone: str | None = None, *, what: str = "time") ->
     return jd - timezone_offset_h(timezone, wall) / 24.0
 
 
-def _check_instant(v: str) -> str:
+def _check_instant(v: str, info: pydantic.ValidationInfo) -> str:
     try:
-        ts.parse_instant(v, what=None)  # the one parser: the same message as `geoillum point --time`
+        ts.parse_instant(v, what=None, warn=False)  # the one parser: the same message as `point --time`
     except InputError as exc:
         raise config_problem(str(exc)) from None
+    ts.parse_instant(v, what=info.field_name or "time")  # a leap second: warned, naming the key
     return v
 
 

@@ -213,7 +213,8 @@ def test_leap_second_is_read_as_the_next_minute_with_a_warning(capsys, tmp_path)
     cfg = write_config(tmp_path, "[2016-12-31T23:59:60Z, 2017-01-01T01:00:00Z]")
     rc, _, err = run_cli(capsys, ["validate", cfg])
     assert rc == 0
-    assert len([ln for ln in warning_lines(err, "validate") if "leap second" in ln]) == 1
+    (leap,) = [ln for ln in warning_lines(err, "validate") if "leap second" in ln]
+    assert leap.startswith("geoillum validate: warning: times: ")
 
 
 @pytest.mark.parametrize("when", ["10000-01-01T00:00Z", "99999-06-01T00:00Z", "-4713-01-01T00:00Z",
