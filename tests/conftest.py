@@ -26,6 +26,12 @@ def shared_dem():
     return get
 
 
+#: how long a test waits for the cluster's workers: a worker's start includes its warm-up, which on
+#: a fresh clone compiles the numba kernels (a minute or more on a busy machine) [s]
+WORKERS_WAIT_S = 900.0
+N_WORKERS = 2
+
+
 @pytest.fixture(scope="module")
 def client():
     """One LocalCluster of 2 single-threaded, warmed-up worker processes per test module."""
@@ -34,8 +40,18 @@ def client():
 
     from geoillum import distributed
 
-    cluster = distributed.local_cluster(2)
+    cluster = distributed.local_cluster(N_WORKERS)
     c = Client(cluster)
+    c.wait_for_workers(N_WORKERS, timeout=WORKERS_WAIT_S)
     yield c
     c.close()
     cluster.close()
+
+
+@pytest.fixture(autouse=True)
+def _all_workers_back(request):
+    """A test that uses ``client`` starts with both workers registered: a worker killed by an
+    earlier test (its nanny restarts it, warm-up included) is waited for, however long a busy
+    machine takes, instead of the test seeing one worker because it came early."""
+    if "client" in request.fixturenames:
+        request.getfixturevalue("client").wait_for_workers(N_WORKERS, timeout=WORKERS_WAIT_S)

@@ -23,6 +23,8 @@ from geoillum.config import load_config
 from geoillum.errors import InputError
 from geoillum.io.tiles import TILE_ATTR, open_mosaic
 
+from conftest import WORKERS_WAIT_S
+
 pytest.importorskip("distributed")
 OpenEXR = pytest.importorskip("OpenEXR")
 
@@ -210,18 +212,13 @@ def test_a_worker_killed_mid_run_loses_no_tile(tmp_path, crop_tif, client, runs,
     assert marker.exists()  # a worker process did die (os._exit) in a light task
     _assert_same_tiles(_folder(runs["inproc"]), _folder(cfg))
     assert s.tasks["light_computed"] + s.tasks["light_reused"] == N_TILES * 3
-    _wait_for_workers(client, 2)
 
 
-def _wait_for_workers(client, n, timeout=30.0):
+def _idle(client, timeout=WORKERS_WAIT_S):
+    """Wait until no worker runs a task (the cancelled ones of a killed client finish their file)."""
     t0 = time.monotonic()
-    while len(client.scheduler_info()["workers"]) < n and time.monotonic() - t0 < timeout:
-        time.sleep(0.2)
-
-
-def _idle(client, timeout=30.0):
-    t0 = time.monotonic()
-    while any(client.processing().values()) and time.monotonic() - t0 < timeout:
+    while any(client.processing().values()):
+        assert time.monotonic() - t0 < timeout, f"the workers still run tasks after {timeout:.0f} s"
         time.sleep(0.1)
 
 
@@ -298,6 +295,8 @@ def _single(tmp_path, crop_tif):
 
 # ------------------------------------------------------------------------------ workers, options
 def test_local_cluster_workers_are_warm_before_the_first_task(client):
+    # the fixture waited for both workers (a worker killed earlier in this module is a new,
+    # warmed-up process once it is back): this asserts what each one holds, not when it came
     got = client.run(lambda dask_worker: (getattr(dask_worker, "geoillum_warm_up_s", None),
                                           sorted(m for m in __import__("sys").modules
                                                  if m in ("geoillum.engine", "geoillum.terrain.shadows",
