@@ -226,7 +226,7 @@ class JobStart:
     k_norm: object = 1.0
     tiles: object = None  #: the :class:`~geoillum.io.tiles.TileSet` with ``output.tiles``, else None
     notes: list = field(default_factory=list)  #: what the file-safety check said (replacements)
-    lock: object = None  #: the :class:`~geoillum.io.safety.RunLock` held for the run
+    lock: object = None  #: the :class:`~geoillum.io.safety.RunLock` a run takes after start_job
 
     def release(self) -> None:
         """Release the run's lock (every run calls this when it ends, however it ends)."""
@@ -262,7 +262,6 @@ def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
     targets = output_targets(cfg, js)
     js.notes = safety.check_targets(cfg, targets, fingerprint=js.fp)  # refuses before any work
     js.notes += [f"created the output folder {str(f)!r}" for f in safety.prepare_folders(targets)]
-    js.lock = safety.RunLock(cfg).acquire()
     js.common = {"geoillum:scene": scene.to_json(), "geoillum:version": __version__, "geoillum:fingerprint": js.fp,
                  safety.OWNER_ATTR: safety.config_identity(cfg)}
     if out.tiles.enabled:
@@ -340,6 +339,7 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
     if dry_run:
         summary.wall_s = time.perf_counter() - t0
         return summary
+    js.lock = safety.RunLock(cfg).acquire()  # held until the run ends, however it ends
     try:
         return _run_started(cfg, js, summary, stages, t0, backend=backend, progress=progress,
                             stream=stream or sys.stderr)

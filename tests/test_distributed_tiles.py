@@ -111,6 +111,9 @@ def _assert_same_tiles(a_folder, b_folder):
         ta, tb = _read_tile(x), _read_tile(y)
         assert [p[0] for p in ta] == [p[0] for p in tb], x.name
         for (name, ha, ca), (_, hb, cb) in zip(ta, tb):
+            # each run's own config file (which the fingerprint covers); one config per run here
+            ha, hb = ({k: v for k, v in h.items() if k not in ("geoillum:config", "geoillum:fingerprint")}
+                      for h in (ha, hb))
             assert sorted(ha) == sorted(hb) and all(_same(ha[k], hb[k]) for k in ha), (x.name, name)
             assert sorted(ca) == sorted(cb), (x.name, name)
             bad = [k for k in ca if ca[k].dtype != cb[k].dtype or not np.array_equal(ca[k].view(np.uint8),
@@ -159,7 +162,7 @@ def test_the_mosaic_of_the_tiles_is_the_single_stack(runs):
         assert np.array_equal(a[k].values.view(np.uint32), b[k].values.view(np.uint32)), k
     assert np.array_equal(a.x, b.x) and np.array_equal(a.y, b.y)
     assert a.spatial_ref.attrs == b.spatial_ref.attrs
-    for k in ("scene", "version", "fingerprint"):
+    for k in ("scene", "version"):  # not config and fingerprint: each run has its own config file
         assert a.attrs[k] == b.attrs[k]
 
 

@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(join_negative_values(argv, parser, SUBCOMMANDS))  # `--step -15min` reaches our checks
     if not getattr(args, "func", None):
-        parser.print_help()
+        parser.print_help(sys.stderr)  # a usage error: help on stderr, exit 2
+        print(f"geoillum: error: no COMMAND given; choose one of: {', '.join(SUBCOMMANDS)}", file=sys.stderr)
         return 2
     with warnings.catch_warnings(), terminate_as_interrupt():  # SIGTERM/SIGHUP unwind like Ctrl-C
         warnings.simplefilter("always", GeoillumWarning)

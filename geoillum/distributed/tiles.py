@@ -16,6 +16,7 @@ import uuid
 from ..engine import Stages
 from ..errors import InputError
 from ..job import RunSummary, start_job
+from ..io import safety
 from ..job_outputs import Progress
 from . import tasks
 from .backend import BATCH_TIMESTEPS, RETRIES, TaskRunner, stage_inputs
@@ -32,6 +33,7 @@ def run_tiles(cfg, client, *, chunk=None, batch=None, retries=RETRIES, progress=
     t0 = time.perf_counter()
     stages = Stages()
     js = start_job(cfg, stages)
+    js.lock = safety.RunLock(cfg).acquire()  # released by the finally below
     if folders is not None:
         folders += [js.cache, js.tiles.folder]
     try:
