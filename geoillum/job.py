@@ -20,7 +20,7 @@ from .chain import extinction_coefficient
 from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
 from .ephemeris import compute_ephemeris
 from .errors import DEMError, InputError, OutputError
-from .plan import RunPlan, make_plan
+from .plan import NEGLIGIBLE, RunPlan, make_plan
 from .scene import Scene
 from .timescale import jd_to_iso
 from .io import safety
@@ -28,7 +28,6 @@ from .io.part_names import part_name_for_time
 from .io.space import needs_space
 from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
 
-LUX_CHANNELS = ("sun.lux", "moon.lux", "stars.lux", "sky.lux")
 
 
 @dataclass
@@ -524,18 +523,24 @@ def _layers(out, plan: RunPlan):
 def _complete(channels, plan, tp, skipped, shape, layers):
     """Constant planes for sources skipped at this timestep, so every part has the same channels.
 
-    Below the horizon the light is exactly 0; a source skipped as negligible is NaN (not
-    computed).  The header's ``geoillum:skipped`` says which and why.
+    Below the horizon (or exactly 0) the light is 0; a channel whose stages were skipped as
+    negligible (:attr:`TimestepPlan.negligible`: starlight under the day sky) was not computed
+    and is NaN — 0 lx would claim no starlight.  ``total.lux`` is computed either way (the
+    skipped term cannot change it).  The header's ``geoillum:skipped`` says which and why.
     """
-    negligible = {s for s, _ in skipped}
+    negligible = set(tp.negligible) | {s for s, why in skipped if why.startswith(NEGLIGIBLE)}
     full = {}
     for ch in plan.channels:
         if ch in channels:
             full[ch] = channels[ch]
         else:
-            src = ch.split(".")[0]
-            full[ch] = np.full(shape, np.nan if src in negligible else 0.0, dtype=np.float32)
+            stages = CHANNEL_STAGES.get(ch, (ch.split(".")[0],))
+            full[ch] = np.full(shape, np.nan if negligible & set(stages) else 0.0, dtype=np.float32)
     return {k: v for k, v in full.items() if k in layers or k == "total.lux"}
+
+
+#: the plan's stages that fill a channel (the others: the channel's source, ``moon.lux`` ← ``moon``)
+CHANNEL_STAGES = {"sky.lux": ("sun.sky", "moon.sky")}
 
 
 def _part_attrs(tp, skipped):

@@ -25,6 +25,7 @@ from .timescale import jd_to_iso
 #: relative to neighbouring cells beyond the geometric Lipschitz bound [deg]
 DIRECTION_MARGIN_DEG = 0.05
 FLOAT32_HALF_ULP = 2.0 ** -24  #: adding x to a float32 y changes y only if x > y·2⁻²⁴
+NEGLIGIBLE = "negligible"  #: how the reason of a stage skipped as negligible starts
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,11 @@ class TimestepPlan:
     shadows: tuple  #: sources whose cast shadows are computed
     skipped: tuple  #: ((stage, reason), ...)
     centre: dict = field(default_factory=dict)  #: source alt/az at the tile centre [deg], moon fraction
+
+    @property
+    def negligible(self) -> frozenset:
+        """Stages skipped as negligible (not computed: their channel is NaN, not 0)."""
+        return frozenset(stage for stage, why in self.skipped if why.startswith(NEGLIGIBLE))
 
     def describe(self) -> str:
         run = ", ".join(self.sources + self.diffuse) or "nothing"
@@ -109,7 +115,7 @@ def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag
                 if sky_max == 0.0:
                     skipped.append((f"{s}.sky", f"the sky term is exactly 0 at ≤ {hi:.1f}° over the whole tile"))
                 elif scene["skip_negligible"] and sky_max < floor * FLOAT32_HALF_ULP:
-                    skipped.append((f"{s}.sky", f"negligible: ≤ {sky_max:.3g} lx against a night background "
+                    skipped.append((f"{s}.sky", f"{NEGLIGIBLE}: ≤ {sky_max:.3g} lx against a night background "
                                                 f"of ≥ {floor:.3g} lx everywhere"))
                 else:
                     diffuse.append(f"{s}.sky")
@@ -117,7 +123,7 @@ def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag
             floor = _diffuse_floor_lux(scene, e, coarse_lat, coarse_lon, half_diag_deg) if "sun.sky" in diffuse else 0.0
             bound = _stars_bound_lux(scene)
             if scene["skip_negligible"] and bound < floor * FLOAT32_HALF_ULP:
-                skipped.append(("stars", f"negligible: ≤ {bound:.3g} lx against a sky of ≥ {floor:.3g} lx everywhere"))
+                skipped.append(("stars", f"{NEGLIGIBLE}: ≤ {bound:.3g} lx against a sky of ≥ {floor:.3g} lx everywhere"))
             else:
                 sources.append("stars")  # Eq. 14 at the zenith, or the airglow background (diffuse)
         else:
