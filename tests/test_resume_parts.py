@@ -127,3 +127,21 @@ def test_incomplete_finds_a_cut_or_a_zeroed_offset_table_in_single_and_multi_par
     data[pos:pos + 8] = bytes(8)
     (tmp_path / "zeros.exr").write_bytes(bytes(data))
     assert "outside the file" in incomplete(tmp_path / "zeros.exr")
+
+
+def test_a_tile_cut_short_is_not_finished_and_is_written_again(tmp_path):
+    from geoillum.io.tiles import open_mosaic
+
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    for d in (ref, run):
+        p = _config(d)
+        p.write_text(p.read_text() + "  tiles: {side_cells: 60}\n")  # the crop in 60-cell tiles
+        job.run_job(load_config(p), progress=False)
+    tile = run / "out" / "stack_tiles" / "r000000_c000060.exr"
+    tile.write_bytes(tile.read_bytes()[:-500])
+    s = job.run_job(load_config(run / "run.yaml"), progress=False)
+    assert not s.up_to_date and s.tiles["reused"] == s.tiles["tiles"] - 1  # the others stay as they are
+    assert incomplete(tile) is None
+    a, b = open_mosaic(run / "out" / "stack_tiles"), open_mosaic(ref / "out" / "stack_tiles")
+    for k in b.data_vars:
+        np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)

@@ -31,7 +31,7 @@ MESSAGE = "geoillum run: interrupted; complete outputs were kept, rerun to resum
 MANY = "{start: 2026-09-22T00:00:00Z, end: 2026-09-22T12:00:00Z, step: 20min}"
 N_MANY = 37
 FEW = "[2026-09-22T00:00:00Z, 2026-09-22T01:00:00Z, 2026-09-22T02:00:00Z, 2026-09-22T03:00:00Z]"
-WAIT_S = 300.0  # for an observable event on a busy machine; a pass takes a few seconds
+WAIT_S = 900.0  # for an observable event on a busy machine (a fresh numba cache compiles first)
 
 
 def _config(folder: pathlib.Path, times=MANY, extra="") -> pathlib.Path:
