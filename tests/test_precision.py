@@ -108,10 +108,9 @@ def test_float32_direction_products_keep_the_hour_angle():
     lon = np.linspace(-180.0, 180.0, 361, dtype=np.float32).reshape(1, -1)
     ref = equatorial_to_enu(eph.sun_ra_rad, eph.sun_dec_rad, eph.gmst_rad, lat.astype(np.float64),
                             lon.astype(np.float64))
-    try:
-        got = equatorial_to_enu(eph.sun_ra_rad, eph.sun_dec_rad, eph.gmst_rad, lat, lon, dtype=np.float32)
-    except TypeError:
-        pytest.skip("equatorial_to_enu has no dtype= in this tree")
+    # dtype= is API (raster layers use it): a TypeError here is a regression, not a skip
+    got = equatorial_to_enu(eph.sun_ra_rad, eph.sun_dec_rad, eph.gmst_rad, lat, lon, dtype=np.float32)
+    assert all(np.asarray(c).dtype == np.float32 for c in got), [np.asarray(c).dtype for c in got]
     a = np.stack(np.broadcast_arrays(*got)).astype(np.float64)
     b = np.stack(np.broadcast_arrays(*ref))
     sep = np.degrees(np.arccos(np.clip(np.sum(a * b, axis=0) / np.linalg.norm(a, axis=0), -1, 1)))
@@ -144,14 +143,16 @@ def test_datetime64_round_trip_keeps_the_millisecond(when):
     assert abs((jd_to_datetime64(jd) - t).astype(int)) <= 1  # ms
 
 
-def test_float32_julian_dates_are_refused_or_exact():
-    jd64 = np.array([2461388.8, 2461389.1, 2461389.45])
-    jd32 = jd64.astype(np.float32)
+@pytest.mark.parametrize("narrow", [np.float32])
+def test_float32_julian_dates_are_refused(narrow):
+    """A float32 JD resolves ~0.25 day: the API refuses it (InputError naming float64), and the
+    same instants as float64 are accepted and differ from the rounded ones by far more than the
+    model's accuracy (so accepting the narrow value silently would be a real error)."""
     from geoillum.errors import InputError
 
-    try:
-        a = illuminate_point(jd32, 40.0, -105.0)
-    except InputError:
-        return
+    jd64 = np.array([2461388.8, 2461389.1, 2461389.45])
+    with pytest.raises(InputError, match=r"times: .*float64"):
+        illuminate_point(jd64.astype(narrow), 40.0, -105.0)
+    a = illuminate_point(jd64.astype(np.float32).astype(np.float64), 40.0, -105.0)
     b = illuminate_point(jd64, 40.0, -105.0)
-    assert np.max(np.abs(a["sun.altitude_deg"].values - b["sun.altitude_deg"].values)) <= MODEL_SUN_DEG
+    assert np.max(np.abs(a["sun.altitude_deg"].values - b["sun.altitude_deg"].values)) > 100 * MODEL_SUN_DEG
