@@ -180,7 +180,8 @@ def test_eq6_atan2_and_km(ref):
     assert np.all(p_plain[new] > 0.93)  # plain arctangent: a new Moon reports as full
     p = illuminated_fraction(phase_angle(*args))
     assert np.max(np.abs(p - want)) <= 0.002
-    assert np.max(np.abs(np.degrees(phase_angle(*args)) - ref["moon_phase_deg"])) <= 0.5 * DEG
+    # MODEL-NOTES' Sun (0.017°) + Moon (0.17°) direction accuracy bounds the elongation, hence φ
+    assert np.max(np.abs(np.degrees(phase_angle(*args)) - ref["moon_phase_deg"])) <= 0.19 * DEG
 
 
 # ------------------------------------------------------------------ Eq. 9 (day of year)

@@ -43,6 +43,11 @@ MOON_GEO_MAX = 0.20 * DEG
 MOON_TOPO_P99 = 0.20 * DEG  # issue 2: seen from the surface, with parallax
 MOON_TOPO_MEDIAN = 0.07 * DEG  # MODEL-NOTES: median 0.05°
 FRACTION_MAX = 0.002  # issue 2 (MODEL-NOTES: 0.0012)
+#: φ = π − elongation − (τ_moon/R)·sin(elongation): its error is the elongation's (×1.003) plus
+#: 0.001° from a 0.5 % distance error, and the elongation errs by at most the Sun's plus the
+#: Moon's direction error (MODEL-NOTES: 0.017° + 0.17°, medians 0.007° + 0.05°)
+PHASE_MAX = 0.19 * DEG
+PHASE_MEDIAN = 0.06 * DEG
 
 
 @pytest.fixture(scope="module")
@@ -158,7 +163,8 @@ def test_moon_illuminated_fraction(ref):
 def test_moon_phase_angle(ref):
     eph, _ = sky_of(ref)
     err = np.abs(np.degrees(eph.phase_angle_rad) - ref["moon_phase_deg"])
-    assert np.percentile(err, 99) <= 0.3 * DEG, stats(err)
+    assert err.max() <= PHASE_MAX, stats(err)
+    assert np.median(err) <= PHASE_MEDIAN, stats(err)
 
 
 def test_builder_runs_offline_and_matches_the_file_layout(ref):

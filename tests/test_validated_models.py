@@ -68,16 +68,28 @@ def test_ks_eq8_and_eq20_literal():
     assert np.allclose(moonmag.lux_to_magnitude(moonmag.magnitude_to_lux(m)), m, atol=1e-12)
 
 
+#: Allen's magnitudes are printed to 0.01 mag: ±0.005 mag = ±0.002 dex is their own rounding
+ALLEN_ROUNDING_DEX = 0.4 * 0.005 * DEX
+
+
 def test_full_and_quarter_moon_above_atmosphere():
-    full = moonmag.moon_toa_illuminance_lux(0.0)
-    quarter = moonmag.moon_toa_illuminance_lux(np.pi / 2)
+    a, dm = np.array(ref.ALLEN_PHASE_LAW_DEG_DMAG).T
+    allen_lux = ref.LUX_PER_FOOTCANDLE * 10 ** (-0.4 * (ref.ALLEN_FULL_MOON_V_MAG + dm + ref.KS1991_EQ8_FC_ZERO_POINT))
     lo, hi = ref.OBSERVED_FULL_MOON_RANGE_LUX
-    assert lo <= full <= hi
-    assert dex(full, 0.31) <= 0.01 * DEX
-    # "≈ 0.03 lux": one significant digit, 0.025–0.035
-    assert abs(quarter - ref.OBSERVED_QUARTER_MOON_LUX) <= 0.005
     for model in moonmag.MOON_MODELS:
-        assert lo <= moonmag.moon_toa_illuminance_lux(0.0, model=model) <= hi
+        full = moonmag.moon_toa_illuminance_lux(0.0, model=model)
+        quarter = moonmag.moon_toa_illuminance_lux(np.pi / 2, model=model)
+        assert lo <= full <= hi, model
+        # V(0) = −12.73 (Allen p. 144) through K&S Eq. 8, to the rounding of the printed magnitude
+        assert dex(full, allen_lux[a == 0][0]) <= ALLEN_ROUNDING_DEX, model
+        # MODEL-NOTES "about 0.31 lux": two digits, so within half a unit of the last one
+        assert abs(full - 0.31) <= 0.005, (model, full)
+        # "≈ 0.03 lux" has one significant digit (0.025–0.035): it cannot say more than this;
+        # Allen's table at 90° (2.63 mag below full) can: the interpolating model to its
+        # rounding, K&S's fit within its documented residual out to 120° (≤ 0.021 dex, above)
+        assert abs(quarter - ref.OBSERVED_QUARTER_MOON_LUX) <= 0.005, model
+        tol = ALLEN_ROUNDING_DEX if model == "allen1973" else 0.021 * DEX
+        assert dex(quarter, allen_lux[a == 90][0]) <= tol, (model, quarter)
 
 
 def test_opposition_surge_and_distance():
@@ -126,12 +138,18 @@ def test_circular171_table_a(row):
     assert abs(e + usno.NIGHT_SKY_LUX - total) <= 0.5
 
 
-def _atmos_literal(h):
-    """ATMOS exactly as printed (both terms, direct term not clipped)."""
+def circular171_literal_air_mass(h):
+    """ATMOS's relative path length M, as printed."""
     u = np.sin(np.radians(h))
     x = 753.66156
     s = np.arcsin(x * np.cos(np.radians(h)) / (x + 1.0))
-    m = x * (np.cos(s) - u) + np.cos(s)
+    return x * (np.cos(s) - u) + np.cos(s)
+
+
+def _atmos_literal(h):
+    """ATMOS exactly as printed (both terms, direct term not clipped)."""
+    u = np.sin(np.radians(h))
+    m = circular171_literal_air_mass(h)
     return np.exp(-0.21 * m) * u + 0.0289 * np.exp(-0.042 * m) * (1.0 + (h + 90.0) * u / 57.29577951)
 
 
@@ -156,7 +174,21 @@ def test_direct_sky_split_adds_up_to_the_circular_total():
 
 def test_twilight_against_ams_glossary():
     """AMS Glossary values vs the Sun's unrefracted altitude.  urban2013 matches all four;
-    the Circular matches sunset and −6°, and is documented too dark below −10°."""
+    the Circular matches sunset and −6°, and is documented too dark below −10°.
+
+    The AMS gives ranges ("∼585–410 lux", "∼3.5–2 lux": up to ±27 % about their middle), which
+    is its own stated precision, so lo ≤ E ≤ hi is as tight as it allows.  The two formulas
+    the chain evaluates (``twilight_sky_lux``) are pinned to their published form below."""
+    h = np.arange(-12.0, 0.001, 0.25)
+    want = np.array([_urban2013_reference(ref.URBAN2013_SUN, v) for v in h])
+    # the Supplement's coefficients evaluated here: the same published numbers, so float rounding only
+    assert np.max(np.abs(np.log10(usno.twilight_sky_lux(h, model="urban2013")) - want)) <= 1e-9 * DEX
+    assert np.all(np.isfinite(want))
+    # Circular 171: the ATMOS sky term as printed (SK = 1), the only light with the Sun down
+    u = np.sin(np.radians(h))
+    m = circular171_literal_air_mass(h)
+    sky = 133775.0 * 0.0289 * np.exp(-0.042 * m) * (1.0 + (h + 90.0) * u / 57.29577951)
+    assert np.max(dex(usno.twilight_sky_lux(h, model="janiczek1987"), sky)) <= 1e-9 * DEX
     for h, (lo, hi) in ref.AMS_TWILIGHT_LUX.items():
         e = usno.sun_horizontal_lux(h, model="urban2013")
         assert lo <= e <= hi, (h, e)
@@ -321,6 +353,7 @@ def test_report_paper_moon_vs_validated_moons():
     assert dex(paper[2], ref.PAPER_MOON_QUARTER_LUX) <= 0.01 * DEX
     # documented spread: paper/K&S = 3.65 at full, 6.17 at 45°, 11.5 at quarter, 24.1 at 135°
     np.testing.assert_allclose(paper / ks, [3.65, 6.17, 11.5, 24.1], rtol=0.02)
-    # the three validated Moons agree with each other within 0.2 dex out to 135°
-    assert np.max(dex(allen, ks)) <= 0.05 * DEX
+    # K&S is a fit to Allen's table: out to 135° within its documented residuals (≤ 0.033 dex to
+    # 130°, 0.043 dex at 140°) plus the table's rounding; the Circular's Moon differs by its own model
+    assert np.max(dex(allen, ks)) <= 0.043 * DEX + ALLEN_ROUNDING_DEX
     assert np.max(dex(c171, ks)) <= 0.2 * DEX
