@@ -161,22 +161,30 @@ def _arc_deg(lat1, lon1, lat2, lon2):
 
 
 # ------------------------------------------------------------------------------ the job
+#: config keys that change no output byte (so not the fingerprint): the run's label and whether
+#: a finished run is recomputed; every other key of :class:`~geoillum.config.ConfigModel` is hashed
+NOT_FINGERPRINTED = {"name": True, "description": True, "output": {"overwrite": True}}
+
+
 def fingerprint(cfg, scene: Scene, dem) -> str:
-    """Hash of everything that changes a timestep's pixels or headers (for safe resume); the
-    config file's path is one of them (every part records it, :mod:`geoillum.io.safety`)."""
-    src = cfg.dem if isinstance(cfg.dem, (list, tuple)) else [cfg.dem]
-    files = []
-    for s in src:
-        p = pathlib.Path(str(s))
-        files.append([str(s), p.stat().st_size if p.exists() else 0, int(p.stat().st_mtime) if p.exists() else 0])
+    """Hash of everything that changes an output byte (for safe resume and "up to date").
+
+    Every key of the config model is in it (the model's own dump, so a new key cannot be
+    forgotten) except :data:`NOT_FINGERPRINTED`; so are the scene with its preset resolved,
+    the config file's path (every part records it, :mod:`geoillum.io.safety`), the size and
+    modification time of each input raster (DEM tiles, albedo), the DEM's shape, the horizon
+    block lattice and the version.
+    """
     from . import tiling
 
-    out = cfg.output
+    files = [[str(p), p.stat().st_size, p.stat().st_mtime_ns] if p.exists() else [str(p), 0, 0]
+             for what, p in safety.input_files(cfg) if what != "the config file"]
     lattice = [tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS, tiling.HORIZON_BLOCK_ROUND,
                tiling.HORIZON_HALO_MARGIN_CELLS]
-    blob = json.dumps({"config": safety.config_identity(cfg), "scene": scene.nested(), "horizon_lattice": lattice, "dem": files, "bbox": cfg.bbox, "crs": cfg.dem_crs,
-                       "shape": list(dem.shape), "pixel": out.pixel_type, "compression": out.compression,
-                       "layers": list(out.layers or []), "version": __version__}, sort_keys=True, default=str)
+    settings = cfg.model.model_dump(mode="json", exclude=NOT_FINGERPRINTED) if cfg.model is not None else None
+    blob = json.dumps({"config": safety.config_identity(cfg), "settings": settings, "scene": scene.nested(),
+                       "horizon_lattice": lattice, "inputs": files, "shape": list(dem.shape),
+                       "layers": list(cfg.output.layers or []), "version": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
