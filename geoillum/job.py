@@ -375,8 +375,9 @@ def _space_error(exc, cfg, js: JobStart):
         parts = [p for p in parts if p.is_file()]
         n_done = len(parts)
     exports = sum(1 for x in (out.netcdf, out.zarr, out.geotiff) if x)
+    bound = 4 * js.georef.width * js.georef.height * max(1, len(_layers(out, js.plan)))  # float32 channels
     return run_space_error(exc, cache=cache, part_paths=parts, n_timesteps=len(js.plan.timesteps), n_done=n_done,
-                           stack=out.layout == "multipart", exports=exports, out_path=js.out_path)
+                           stack=out.layout == "multipart", exports=exports, out_path=js.out_path, part_bound=bound)
 
 
 def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: float, *, backend, progress, stream):

@@ -271,3 +271,20 @@ def test_a_disk_full_while_the_stack_is_assembled_keeps_the_old_stack_and_every_
     assert main(["run", str(cfg), "--no-progress"]) == 0
     assert "0 timestep(s) computed, 25 resumed" in capsys.readouterr().out
     _assert_same_pixels(out, reference)
+
+
+def test_a_run_that_starts_on_a_full_disk_says_so_before_any_part(tmp_path, disk, reference, capsys):
+    out = disk.path / "out" / "stack.exr"
+    out.parent.mkdir()
+    cfg = _config(tmp_path / "cfg", out)
+    disk.leave_free(0)  # not a byte: the lock file's note and the terrain part cannot be written
+    assert main(["run", str(cfg), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "this is a bug" not in err, err
+    assert "the disk is full: cannot write EXR" in err and "stack_terrain.exr" in err, err
+    assert "needs at most about" in err and "25 timestep part(s) left × ≤" in err and "uncompressed" in err, err
+    assert not [f for f in disk.files() if ".tmp" in f or f.endswith(".exr")], disk.files()
+    disk.filler.unlink()
+    disk.resize(3 * reference.stat().st_size)
+    assert main(["run", str(cfg), "--no-progress"]) == 0
+    _assert_same_pixels(out, reference)

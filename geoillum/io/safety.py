@@ -398,7 +398,10 @@ def _lock_one(path: pathlib.Path) -> int:
             same = False  # released (unlinked) between our open and our lock: take a fresh one
         if same:
             os.ftruncate(fd, 0)
-            os.write(fd, json.dumps({"pid": os.getpid()}).encode())
+            # the pid only names the holder in a refusal; on a full disk the run goes on without
+            # it and its first real write says that the disk is full, with the space it needs
+            with contextlib.suppress(OSError):
+                os.write(fd, json.dumps({"pid": os.getpid()}).encode())
             return fd
         os.close(fd)
 

@@ -96,12 +96,13 @@ def _sizes(files) -> list[int]:
 
 
 def run_space_error(exc: OutputError, *, cache, part_paths, n_timesteps: int, n_done: int, stack: bool,
-                    exports: int, out_path) -> OutputError:
+                    exports: int, out_path, part_bound: int = 0) -> OutputError:
     """``exc`` (a full disk) restated for a whole run: the free space it still needs, and how to resume.
 
     Estimate: one finished timestep part × the timesteps left (+ the assembled stack, a copy of
     every part, when ``stack``) (+ one part per timestep for each of ``exports`` GIS exports,
-    rewritten from the start by a rerun).
+    rewritten from the start by a rerun).  Before any part is finished, ``part_bound`` (a part's
+    uncompressed size) stands for one part, and the estimate is an upper bound.
 
     Parameters
     ----------
@@ -111,27 +112,27 @@ def run_space_error(exc: OutputError, *, cache, part_paths, n_timesteps: int, n_
     stack : bool — the parts are assembled into one stack at the end (multipart layout).
     exports : int — NetCDF / Zarr / GeoTIFF exports written beside the stack.
     out_path : path — the run's output (``output.path``).
+    part_bound : int — bytes of one timestep part, uncompressed [bytes].
     """
     sizes = sorted(_sizes(part_paths))
-    part = sizes[len(sizes) // 2] if sizes else None
+    measured = bool(sizes)
+    part = sizes[len(sizes) // 2] if measured else int(part_bound)
     left = max(0, int(n_timesteps) - int(n_done))
     free = free_bytes(pathlib.Path(out_path).parent)
     folder = str(pathlib.Path(out_path).parent)
-    if part is None:
-        estimate = ("no timestep part was finished yet, so there is no size to go by: it needs more than "
-                    f"{human_bytes(free or 0)}")
-    else:
-        terms = [f"{left} timestep part(s) left × {human_bytes(part)}"]
-        need = left * part
-        if stack:
-            stack_b = sum(sizes) + left * part
-            terms.append(f"the assembled stack ≈ {human_bytes(stack_b)}")
-            need += stack_b
-        if exports:
-            exp_b = exports * n_timesteps * part
-            terms.append(f"{exports} export(s) ≈ {human_bytes(exp_b)}")
-            need += exp_b
-        estimate = f"about {human_bytes(need)} free ({' + '.join(terms)}), {human_bytes(free or 0)} free now"
+    each = human_bytes(part) if measured else f"≤ {human_bytes(part)} (uncompressed; none finished yet)"
+    terms = [f"{left} timestep part(s) left × {each}"]
+    need = left * part
+    if stack:
+        stack_b = sum(sizes) + left * part
+        terms.append(f"the assembled stack ≈ {human_bytes(stack_b)}")
+        need += stack_b
+    if exports:
+        exp_b = exports * n_timesteps * part
+        terms.append(f"{exports} export(s) ≈ {human_bytes(exp_b)}")
+        need += exp_b
+    estimate = (f"{'about' if measured else 'at most about'} {human_bytes(need)} free ({' + '.join(terms)}), "
+                f"{human_bytes(free or 0)} free now")
     msg = (f"the disk is full: {exc}. This run needs {estimate} in {folder!r}. Nothing partial was left; "
            f"{int(n_done)} of {int(n_timesteps)} timestep(s) are finished and kept in {str(cache)!r}: free some "
            "space (or choose an output.path on a larger disk) and run the same command again to resume")
