@@ -288,3 +288,22 @@ def test_a_run_that_starts_on_a_full_disk_says_so_before_any_part(tmp_path, disk
     disk.resize(3 * reference.stat().st_size)
     assert main(["run", str(cfg), "--no-progress"]) == 0
     _assert_same_pixels(out, reference)
+
+
+def test_the_tiles_manifest_on_a_full_disk_is_an_output_error_and_the_old_one_stays(tmp_path, disk):
+    out = disk.path / "out" / "stack.exr"
+    p = _config(tmp_path / "cfg", out, times="[2026-09-22T00:00:00Z]")
+    p.write_text(p.read_text() + "  tiles: {side_cells: 60}\n")
+    cfg = load_config(p)
+    job.run_job(cfg, progress=False)
+    manifest = out.with_name("stack_tiles") / "manifest.json"
+    old = manifest.read_bytes()
+    js = job.start_job(cfg, job.Stages())
+    try:
+        disk.leave_free(0)
+        with pytest.raises(OutputError) as err:
+            js.tiles.write_manifest(version=geoillum.__version__, stack_path=out)
+    finally:
+        js.release()
+    assert repr(str(manifest)) in str(err.value) and err.value.no_space, str(err.value)
+    assert manifest.read_bytes() == old and not [f for f in disk.files() if ".tmp" in f]

@@ -168,7 +168,12 @@ class TileSet:
                        "geotransform_gdal": list(s.georef.geotransform)} for s in stacks],
         }
         with atomic_path(self.manifest_path) as tmp:
-            tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+            try:
+                tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+            except OSError as exc:  # a full disk: ENOSPC
+                from .space import write_error
+
+                raise write_error(self.manifest_path, "tiles manifest", exc) from exc
         keep = {s.path.name for s in stacks}
         for f in pathlib.Path(self.folder).iterdir():
             if _TILE_FILE.fullmatch(f.name) and f.name not in keep and self._own(f):
