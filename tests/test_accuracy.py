@@ -114,7 +114,11 @@ def test_precision_rows():
 
 
 def test_light_dem_matches_the_point_chain_on_flat_ground():
-    """The harness's raster result on a flat DEM = the point chain's horizontal total."""
+    """The harness's raster result on a flat DEM = the point chain's horizontal total.
+
+    Both sides run the same chain code, so this checks the harness's plumbing only; the raster
+    against the paper evaluated independently, cell by cell on real slopes, is
+    tests/test_independent_cells.py."""
     from geoillum.accuracy.harness import light_dem, make_dem
     from geoillum.point import evaluate
     from geoillum.scene import resolve_scene
