@@ -45,3 +45,20 @@ def digests(folder: pathlib.Path) -> dict[str, str]:
             p = pathlib.Path(root) / f
             out[str(p.relative_to(folder))] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out
+
+
+def stack_pixels(path) -> dict:
+    """Every variable of a stack (:func:`geoillum.open_stack`) as a numpy array."""
+    import geoillum
+
+    ds = geoillum.open_stack(path)
+    return {k: np.asarray(ds[k].values) for k in ds.data_vars}
+
+
+def assert_same_pixels(a, b) -> None:
+    """Two stacks hold the same variables, bit for bit (NaN payloads included)."""
+    pa, pb = stack_pixels(a), stack_pixels(b)
+    assert pa.keys() == pb.keys()
+    for k in pa:
+        va, vb = pa[k], pb[k]
+        assert va.dtype == vb.dtype and np.array_equal(va.view(np.uint8), vb.view(np.uint8)), k

@@ -24,6 +24,7 @@ from geoillum import job
 from geoillum.cli import main
 from geoillum.config import load_config
 from geoillum.errors import OutputError
+from badfiles import assert_same_pixels
 
 PAGE = 4096
 N = 160  # a 160×160 float32 raster of noise: ~100 kB per channel, incompressible
@@ -203,19 +204,6 @@ def _config(folder: pathlib.Path, out: pathlib.Path, times=TIMES) -> pathlib.Pat
     return p
 
 
-def _pixels(path):
-    ds = geoillum.open_stack(path)
-    return {k: np.asarray(ds[k].values) for k in ds.data_vars}
-
-
-def _assert_same_pixels(a, b):
-    pa, pb = _pixels(a), _pixels(b)
-    assert pa.keys() == pb.keys()
-    for k in pa:
-        assert np.array_equal(pa[k].view(np.uint32) if pa[k].dtype == np.float32 else pa[k],
-                              pb[k].view(np.uint32) if pb[k].dtype == np.float32 else pb[k]), k
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The same run on a normal folder: its stack, and the size of that stack."""
@@ -247,7 +235,7 @@ def test_a_disk_full_mid_run_names_the_part_and_the_space_needed_and_the_rerun_r
     assert main(["run", str(cfg), "--no-progress"]) == 0
     got = capsys.readouterr().out
     assert f"{25 - len(done)} timestep(s) computed, {len(done)} resumed" in got, got
-    _assert_same_pixels(out, reference)
+    assert_same_pixels(out, reference)
 
 
 def test_a_disk_full_while_the_stack_is_assembled_keeps_the_old_stack_and_every_part(tmp_path, disk, reference,
@@ -270,7 +258,7 @@ def test_a_disk_full_while_the_stack_is_assembled_keeps_the_old_stack_and_every_
     disk.resize(4 * reference.stat().st_size)
     assert main(["run", str(cfg), "--no-progress"]) == 0
     assert "0 timestep(s) computed, 25 resumed" in capsys.readouterr().out
-    _assert_same_pixels(out, reference)
+    assert_same_pixels(out, reference)
 
 
 def test_a_run_that_starts_on_a_full_disk_says_so_before_any_part(tmp_path, disk, reference, capsys):
@@ -287,7 +275,7 @@ def test_a_run_that_starts_on_a_full_disk_says_so_before_any_part(tmp_path, disk
     disk.filler.unlink()
     disk.resize(3 * reference.stat().st_size)
     assert main(["run", str(cfg), "--no-progress"]) == 0
-    _assert_same_pixels(out, reference)
+    assert_same_pixels(out, reference)
 
 
 def test_the_tiles_manifest_on_a_full_disk_is_an_output_error_and_the_old_one_stays(tmp_path, disk):

@@ -16,6 +16,7 @@ from geoillum import engine, job
 from geoillum.config import load_config
 from geoillum.errors import GeoillumWarning
 from geoillum.io.exr_header import incomplete
+from badfiles import assert_same_pixels
 
 TIMES = "[2026-09-22T00:00:00Z, 2026-09-22T01:00:00Z, 2026-09-22T02:00:00Z, 2026-09-22T03:00:00Z]"
 
@@ -31,18 +32,6 @@ def _config(folder: pathlib.Path, scene="{preset: planning}") -> pathlib.Path:
           path: out/stack.exr
         """))
     return p
-
-
-def _pixels(path):
-    ds = geoillum.open_stack(path)
-    return {k: np.asarray(ds[k].values) for k in ds.data_vars}
-
-
-def _assert_same_pixels(a, b):
-    pa, pb = _pixels(a), _pixels(b)
-    assert pa.keys() == pb.keys()
-    for k in pa:
-        np.testing.assert_array_equal(pa[k], pb[k], err_msg=k)
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +76,7 @@ def test_a_truncated_part_and_a_part_of_another_run_are_computed_again(tmp_path,
     assert sum(cut.name in m for m in said) == 1  # said once, though the run asks twice
     assert s.resumed == ["2026-09-22T02:00:00Z"] and good.name.endswith("02-00-00Z.exr")
     assert s.computed == ["2026-09-22T00:00:00Z", "2026-09-22T01:00:00Z", "2026-09-22T03:00:00Z"]
-    _assert_same_pixels(tmp_path / "run" / "out" / "stack.exr", reference)
+    assert_same_pixels(tmp_path / "run" / "out" / "stack.exr", reference)
 
 
 def test_a_stack_cut_short_is_not_up_to_date_and_is_written_again(tmp_path, reference):
@@ -101,7 +90,7 @@ def test_a_stack_cut_short_is_not_up_to_date_and_is_written_again(tmp_path, refe
     s = job.run_job(cfg, progress=False)
     assert not s.up_to_date and len(s.computed) == 4
     assert incomplete(out) is None
-    _assert_same_pixels(out, reference)
+    assert_same_pixels(out, reference)
 
 
 def test_incomplete_finds_a_cut_or_a_zeroed_offset_table_in_single_and_multi_part_files(tmp_path, reference):
