@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: install run test bench accuracy schema clean
+.PHONY: install run test bench accuracy schema mutants clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,18 @@ bench: $(STAMP)
 accuracy: $(STAMP)
 	$(VENV)/bin/geoillum accuracy --quick
 
+# mutation testing (not in `make test` or CI: an hour or more); MODULES=plan (or a group, or a
+# comma-separated list) runs part of it; see docs/mutation.md
+MUTANTS_STAMP := $(VENV)/.mutants-stamp
+$(MUTANTS_STAMP): $(STAMP) pyproject.toml
+	$(PY) -m pip install --quiet -e '.[test,bench,mutants]'
+	touch $(MUTANTS_STAMP)
+
+mutants: $(MUTANTS_STAMP)
+	$(PY) tools/mutants.py $(if $(MODULES),--only '$(MODULES)') $(MUTANTS_ARGS)
+
 schema: $(STAMP)
 	$(PY) -c "from geoillum.config import write_schema; write_schema()"
 
 clean:
-	rm -rf outputs .pytest_cache
+	rm -rf outputs .pytest_cache mutants
