@@ -139,7 +139,8 @@ def _row_dx(dx, ny):
 
 
 def coarse_grid(geom, ny, nx, n=9):
-    """A ≤ n×n grid of cell centres (edges included) and its half-diagonal [deg of arc]."""
+    """A ≤ n×n grid of cell centres (edges included) and its half-diagonal [deg of arc]: no cell is
+    farther than that from its nearest node (the plan's bound, :func:`geoillum.plan.tile_altitude_bounds`)."""
     ri, ci = _coarse_index(ny, max(1, (ny - 1) // (n - 1))), _coarse_index(nx, max(1, (nx - 1) // (n - 1)))
     lat = np.broadcast_to(geom["lat_deg"].values, (ny, nx))[np.ix_(ri, ci)]
     lon = np.broadcast_to(geom["lon_deg"].values, (ny, nx))[np.ix_(ri, ci)]
@@ -150,6 +151,17 @@ def coarse_grid(geom, ny, nx, n=9):
         half = 0.5 * float(max(diag.max(), anti.max()))
     elif lat.size > 1:
         half = 0.5 * float(_arc_deg(lat.ravel()[:-1], lon.ravel()[:-1], lat.ravel()[1:], lon.ravel()[1:]).max())
+    if int(geom.attrs.get("geographic", 0)) and lat.size > 1:
+        # a lat/lon cell is no parallelogram near a pole: its equatorward row bulges, and a cell
+        # there can lie beyond half the diagonal from every node (9 % on a polar cap).  Bound the
+        # arc to the corner nearest in latitude and in longitude instead: hav ≤ sin²(Δφ/4) +
+        # cos²φ_eq·sin²(Δλ/4), φ_eq the row of the two nearer the equator.
+        p = np.radians(lat[:, 0])
+        p0, p1 = (p[:-1], p[1:]) if p.size > 1 else (p, p)
+        c_eq = np.where(p0 * p1 <= 0.0, 1.0, np.cos(np.minimum(np.abs(p0), np.abs(p1))))  # 1 across the equator
+        dl = np.radians(np.abs((np.diff(lon[0, :]) + 180.0) % 360.0 - 180.0)) if lon.shape[1] > 1 else np.zeros(1)
+        hav = np.sin(np.abs(p1 - p0) / 4)[:, None] ** 2 + (c_eq[:, None] * np.sin(dl / 4)[None, :]) ** 2
+        half = max(half, float(np.degrees(2 * np.arcsin(np.sqrt(np.clip(hav.max(), 0, 1))))))
     return lat, lon, half
 
 

@@ -2,13 +2,17 @@
 
 A disabled source, effect or layer is never computed.  A source that is below the horizon
 over the whole tile at a timestep is skipped; that is decided here from a coarse grid of
-the tile with a rigorous margin (a source's altitude changes by at most the angular
-distance between two places, so the coarse maximum plus the coarse cell's half-diagonal
-bounds the maximum over every cell).  Whether a source is negligible against float32
-precision (starlight at noon) is decided here too, from a lower bound of the other light
-that holds in every cell (the diffuse day sky: a sunlit slope may face away from the Sun,
-but no cell escapes the sky, which reaches a plane of any slope at ≥ half its horizontal
-value), and only when the scene allows it (``skip_negligible``).  Every decision is made
+the tile with a rigorous margin (every cell lies within the coarse grid's half-diagonal of
+a coarse node, and a source's geometric altitude changes by at most the angle between two
+places' verticals, so the coarse maximum plus the half-diagonal bounds the maximum over
+every cell; refraction, which raises an altitude monotonically, is applied to that bound).
+Whether a source is negligible against float32 precision (starlight at noon: below half an
+ulp of every cell's total, :func:`half_ulp32`) is decided here too, from a lower bound of
+the other light that holds in every cell (the diffuse day sky: a sunlit slope may face away
+from the Sun, but no cell escapes the sky, which reaches a plane of any slope at ≥ half its
+horizontal value), and only when the scene allows it (``skip_negligible``).  Starlight, added
+last, then leaves every total bit-identical; a sky term, summed into the sky before that is
+rounded to float32, may still move a total by up to 2 ulps.  Every decision is made
 once per timestep for the whole DEM, so a tiled run decides exactly as a whole-tile run.
 """
 from __future__ import annotations
@@ -21,10 +25,14 @@ from .ephemeris import Ephemeris, source_direction
 from .scene import Scene
 from .timescale import jd_to_iso
 
-#: Upper bound on how much parallax (≤ 1.0°) and refraction can move the apparent altitude
-#: relative to neighbouring cells beyond the geometric Lipschitz bound [deg]
+#: Slack on the altitude bounds for what the coarse grid does not see [deg]: a cell's height
+#: (with parallax a cell 9 km up sees the Moon ≤ 0.0014° lower than the grid's 0 m), the
+#: engine's float32 directions (3e-6°) and refraction table (1e-6°)
 DIRECTION_MARGIN_DEG = 0.05
-FLOAT32_HALF_ULP = 2.0 ** -24  #: adding x to a float32 y changes y only if x > y·2⁻²⁴
+#: the most ground per radian of turn of the vertical on WGS84: the polar radius of curvature
+#: a/√(1−e²) [km]; moving that far turns the topocentric Moon by ≤ R/(d − R) besides [rad]
+PARALLAX_RADIUS_KM = 6399.594
+FLOAT32_HALF_ULP = 2.0 ** -24  #: y·2⁻²⁴ is 0.5–1 ulp of a float32 y; see :func:`half_ulp32`
 NEGLIGIBLE = "negligible"  #: how the reason of a stage skipped as negligible starts
 
 
@@ -68,12 +76,42 @@ class RunPlan:
 
 
 def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, half_diag_deg, scene: Scene):
-    """(max, min) apparent altitude of a source over a tile, from a coarse grid + margin [deg]."""
-    d = source_direction(eph, source, coarse_lat, coarse_lon, 0.0,
-                         parallax=scene["moon.parallax"] and source == "moon", refraction=scene["refraction"])
-    alt = d.altitude_deg
-    margin = half_diag_deg + DIRECTION_MARGIN_DEG
-    return float(np.max(alt)) + margin, float(np.min(alt)) - margin
+    """(max, min) apparent altitude of a source over a tile, from a coarse grid + margin [deg].
+
+    Every cell is within ``half_diag_deg`` of arc of a coarse node (:func:`geoillum.job.coarse_grid`).
+    The geometric altitude of the Sun (or the geocentric Moon) changes by at most the angle
+    between two places' verticals, that arc; with parallax the topocentric Moon by at most
+    (1 + R/(d − R)) times it (the observer moves R per radian, R ≤ :data:`PARALLAX_RADIUS_KM`).
+    So the coarse extremes ± that arc ± :data:`DIRECTION_MARGIN_DEG` bound every cell's true
+    altitude.  Refraction raises an altitude monotonically, so it is applied to the bounds, not
+    to the nodes: applied first, its taper below −1° (slope 4/3) would outgrow the arc.
+    """
+    parallax = scene["moon.parallax"] and source == "moon"
+    d = source_direction(eph, source, coarse_lat, coarse_lon, 0.0, parallax=parallax, refraction="none",
+                         azimuth=False)
+    alt = d.true_altitude_deg
+    stretch = 1.0 + PARALLAX_RADIUS_KM / (float(eph.moon_distance_km) - PARALLAX_RADIUS_KM) if parallax else 1.0
+    margin = stretch * half_diag_deg + DIRECTION_MARGIN_DEG
+    hi, lo = float(np.max(alt)) + margin, float(np.min(alt)) - margin
+    if scene["refraction"] != "none":
+        from .coordinates import refraction_deg
+
+        hi, lo = (h + float(refraction_deg(np.clip(h, -90.0, 90.0), model=scene["refraction"])) for h in (hi, lo))
+    return hi, lo
+
+
+def half_ulp32(floor_lux: float) -> float:
+    """A term below this, added to any float32 total T ≥ ``floor_lux``, leaves T unchanged [lux].
+
+    Half the float32 spacing in the binade of the floor, 2^(⌊log2 floor⌋ − 24), is at most half
+    an ulp of every float32 ≥ the floor; less 2⁻²⁴ of it so that the term, rounded to float32
+    itself, stays below it (a tie would round to even).  ``floor·2⁻²⁴`` is no such bound: in
+    the upper half of a binade it is up to a whole ulp.  0 for a floor ≤ 0.
+    """
+    if not floor_lux > 0.0:
+        return 0.0
+    _, e = np.frexp(float(floor_lux))  # floor = m·2^e, 0.5 ≤ m < 1
+    return float(max(np.ldexp(1.0 - 2.0 ** -24, int(e) - 25), 2.0 ** -150))  # float32 subnormals: 2⁻¹⁴⁹ apart
 
 
 def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag_deg: float,
@@ -114,7 +152,7 @@ def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag
                 floor = _night_floor_lux(scene)
                 if sky_max == 0.0:
                     skipped.append((f"{s}.sky", f"the sky term is exactly 0 at ≤ {hi:.1f}° over the whole tile"))
-                elif scene["skip_negligible"] and sky_max < floor * FLOAT32_HALF_ULP:
+                elif scene["skip_negligible"] and sky_max < half_ulp32(floor):
                     skipped.append((f"{s}.sky", f"{NEGLIGIBLE}: ≤ {sky_max:.3g} lx against a night background "
                                                 f"of ≥ {floor:.3g} lx everywhere"))
                 else:
@@ -122,7 +160,7 @@ def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag
         if "stars" in enabled:
             floor = _diffuse_floor_lux(scene, e, coarse_lat, coarse_lon, half_diag_deg) if "sun.sky" in diffuse else 0.0
             bound = _stars_bound_lux(scene)
-            if scene["skip_negligible"] and bound < floor * FLOAT32_HALF_ULP:
+            if scene["skip_negligible"] and bound < half_ulp32(floor):
                 skipped.append(("stars", f"{NEGLIGIBLE}: ≤ {bound:.3g} lx against a sky of ≥ {floor:.3g} lx everywhere"))
             else:
                 sources.append("stars")  # Eq. 14 at the zenith, or the airglow background (diffuse)
