@@ -52,6 +52,9 @@ Explanatory Supplement (Urban & Seidelmann 2013) [2]_ (also Vallado 2022, Table 
 Sun from 90° down to −18° (twilight included), Moon from 90° to −0.8° with phase and
 parallax terms.  It gives totals only (no direct/sky split).  It is the better twilight
 below about −10°, where the Circular (fitted down to nautical twilight) falls too fast.
+Its value at −18°, where the Sun table ends, is the moonless night sky (6.45e-4 lux), so
+as a twilight term it is used less that night level (exactly 0 at −18°, then 0 below) and
+with its rows joined continuously (:func:`twilight_sky_lux`).
 
 Altitudes
 ---------
@@ -223,6 +226,37 @@ def _log_polynomial(rows, h_deg):
     return out
 
 
+def _row_at(row, h_deg):
+    c0, c1, c2, c3 = row[2:6]
+    x = h_deg / 90.0
+    return c0 + x * (c1 + x * (c2 + x * c3))
+
+
+def _smoothstep(t):
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _joined_log_polynomial(rows, h_deg, width_deg):
+    """:func:`_log_polynomial` with its rows joined: the published rows meet with steps of up to
+    0.0043 dex (−12°); over the last ``width_deg`` below each boundary the lower row is shifted
+    smoothly (a smoothstep, C¹) onto the upper row's value there."""
+    out = _log_polynomial(rows, h_deg)
+    for upper, lower in zip(rows[:-1], rows[1:]):  # rows run from the zenith down: upper[0] == lower[1]
+        node = upper[0]
+        t = (h_deg - (node - width_deg)) / width_deg
+        step = _row_at(upper, node) - _row_at(lower, node)
+        out = np.where((t > 0.0) & (h_deg < node), out + step * _smoothstep(t), out)
+    return out
+
+
+URBAN2013_TWILIGHT_END_DEG = -18.0  #: where the Supplement's Sun table ends: astronomical night [deg]
+#: the table's own value there, 6.45e-4 lux: the moonless night sky (AMS Glossary: astronomical
+#: twilight "decreases from ∼0.008 lux to ∼6 × 10⁻⁴ lux"), not light of the Sun [lux]
+URBAN2013_NIGHT_LUX = float(10.0 ** _row_at(SUN_LOG_POLYNOMIALS[-1], URBAN2013_TWILIGHT_END_DEG))
+TWILIGHT_JOIN_DEG = 0.2  #: width over which the twilight's rows, and the day sky at 0°, are joined [deg]
+
+
 def _check(model, valid):
     if model not in valid:
         raise InputError(f"unknown illuminance model {model!r}; choose one of {list(valid)}")
@@ -290,10 +324,21 @@ def twilight_sky_lux(sun_altitude_deg, *, cloud_divisor=1.0, model="janiczek1987
     continuous (and smooth) at 0°.  Not truncated at −18°: there it is 6.6e-6 lux and it
     decays smoothly below.  The Circular was fitted down to nautical twilight; below about
     −10° it falls under the published twilight values (0.27 dex under at −12°, 2 dex at −18°).
-    ``"urban2013"``: the Explanatory Supplement's table for −18° ≤ h ≤ 0 (759 lux at 0°,
-    3.4 lux at −6°, 8.0e-3 lux at −12°, 6.4e-4 lux at −18°), 0 below −18°, where the table
-    ends and the night background takes over (a 6.4e-4 lux step).  At 0° it meets the
-    Circular's day sky (756.6 lux) within 0.0012 dex.
+    ``"urban2013"``: the Sun's part of the Explanatory Supplement's table for −18° ≤ h ≤ 0,
+    0 below.  The table gives the *total* illuminance (no direct/sky split), and at −18°,
+    where it ends, that total is the moonless night sky itself: 6.45e-4 lux
+    (:data:`URBAN2013_NIGHT_LUX`; the AMS Glossary's end of astronomical twilight, "∼6 × 10⁻⁴
+    lux", the Sun no longer lighting the sky).  So the twilight term is the table less that
+    night level — 3.4 lux at −6°, 7.4e-3 lux at −12°, 3.6e-4 lux at −17°,
+    exactly 0 at −18° — and a scene's night background (``stars``) is added to it once,
+    not on top of the table's own.  Before, the table was used as it is and cut to 0 below
+    −18°: a 6.4e-4 lux step that made ``total.lux`` jump ×1.8 over the airglow background.
+    The table's rows meet with steps of up to 0.0043 dex (at −12°), and at 0° it exceeds the
+    Circular's day sky that takes over there by 0.0011 dex: over the last 0.2°
+    (:data:`TWILIGHT_JOIN_DEG`) below each row boundary and below 0° the value is shifted
+    smoothly onto the next, so the twilight is continuous from −18° into the day sky (756.6 lux
+    at 0°).
+    :func:`sun_horizontal_lux` keeps the published table as it is.
 
     Parameters
     ----------
@@ -304,7 +349,16 @@ def twilight_sky_lux(sun_altitude_deg, *, cloud_divisor=1.0, model="janiczek1987
     _check(model, SUN_MODELS)
     h = _altitude(sun_altitude_deg, "sun_altitude_deg")
     if model == "urban2013":
-        return np.where(h <= 0.0, sun_horizontal_lux(h, cloud_divisor=cloud_divisor, model="urban2013"), 0.0)
+        sk = _divisor(cloud_divisor)
+        rows = SUN_LOG_POLYNOMIALS
+        log_e = _joined_log_polynomial(rows, h, TWILIGHT_JOIN_DEG)
+        # onto the Circular's day sky at 0° (the sky term that takes over above the horizon)
+        day = (np.log10(float(sun_sky_horizontal_lux(0.0)) + URBAN2013_NIGHT_LUX)
+               - _log_polynomial(rows, np.float64(0.0)))
+        log_e = log_e + day * _smoothstep((h + TWILIGHT_JOIN_DEG) / TWILIGHT_JOIN_DEG)
+        inside = (h >= URBAN2013_TWILIGHT_END_DEG) & (h <= 0.0)
+        e = 10.0 ** np.where(inside, log_e, 0.0) - URBAN2013_NIGHT_LUX
+        return np.where(inside, np.maximum(e, 0.0), np.where(np.isnan(h), np.nan, 0.0)) / sk
     return np.where(h <= 0.0, sun_sky_horizontal_lux(h, cloud_divisor=cloud_divisor), 0.0)
 
 

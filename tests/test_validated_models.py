@@ -181,8 +181,14 @@ def test_twilight_against_ams_glossary():
     the chain evaluates (``twilight_sky_lux``) are pinned to their published form below."""
     h = np.arange(-12.0, 0.001, 0.25)
     want = np.array([_urban2013_reference(ref.URBAN2013_SUN, v) for v in h])
-    # the Supplement's coefficients evaluated here: the same published numbers, so float rounding only
-    assert np.max(np.abs(np.log10(usno.twilight_sky_lux(h, model="urban2013")) - want)) <= 1e-9 * DEX
+    # the Supplement's coefficients evaluated here: the same published numbers, so float rounding only.
+    # The twilight term is the table less its own night sky at −18° (the table is a total), and it
+    # is joined over the last 0.2° below each row boundary and below 0° (tests/test_continuity.py)
+    joins = [(b - usno.TWILIGHT_JOIN_DEG, b) for b in (-12.0, -5.0, -0.8)] + [(-usno.TWILIGHT_JOIN_DEG, 0.001)]
+    free = np.array([not any(a < v < b for a, b in joins) for v in h])
+    got = usno.twilight_sky_lux(h, model="urban2013") + usno.URBAN2013_NIGHT_LUX
+    assert np.max(np.abs(np.log10(got[free]) - want[free])) <= 1e-9 * DEX
+    assert usno.URBAN2013_NIGHT_LUX == pytest.approx(10 ** _urban2013_reference(ref.URBAN2013_SUN, -18.0), rel=1e-12)
     assert np.all(np.isfinite(want))
     # Circular 171: the ATMOS sky term as printed (SK = 1), the only light with the Sun down
     u = np.sin(np.radians(h))

@@ -109,7 +109,9 @@ def twilight_rows(*, quick: bool) -> list[Row]:
     ht = np.random.default_rng(5).uniform(-18.0, 0.0, n)
     cases = {"off": lambda h: np.zeros_like(np.asarray(h, dtype=np.float64)),
              "on, circular171": lambda h: usno.twilight_sky_lux(h, model="janiczek1987"),
-             "on, urban2013": lambda h: usno.twilight_sky_lux(h, model="urban2013")}
+             # the Sun's part of the Supplement's table, plus the night sky it leaves out (the
+             # table's own value at −18°): the table's total, which is what AMS's values are
+             "on, urban2013": lambda h: usno.twilight_sky_lux(h, model="urban2013") + usno.URBAN2013_NIGHT_LUX}
     out = []
     for name, fn in cases.items():
         e = np.asarray(fn(alts), dtype=np.float64)
