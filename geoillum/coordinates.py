@@ -208,7 +208,9 @@ def _refraction_exact(h, model):
         r = 1.02 / np.tan(np.radians(hc + 10.3 / (hc + 5.11))) / 60.0
     else:
         r = np.zeros_like(hc)
-        for _ in range(4):
+        # the fixed point contracts by |dR/dh_a| ≤ 0.2 (at −1°): 12 steps leave < 1e-8°
+        # (4 left 0.0027° at −1° and 0.0004° at 0°, more than Bennett's own 0.07′ accuracy)
+        for _ in range(12):
             ha = hc + r
             r = 1.0 / np.tan(np.radians(ha + 7.31 / (ha + 4.4))) / 60.0
     r = np.maximum(r, 0.0)  # cot(>90°) is negative near the zenith: refraction there is 0

@@ -75,7 +75,8 @@ class SourceDirection:
 
     enu: tuple  #: unit vector (east, north, up), apparent (refracted when asked); broadcastable arrays
     altitude_deg: np.ndarray  #: apparent altitude [deg]
-    true_altitude_deg: np.ndarray  #: geometric altitude [deg] (twilight models want it)
+    #: geometric altitude [deg]: the USNO sunset rule (−0.833°) takes it; twilight and sky light take the apparent one
+    true_altitude_deg: np.ndarray
     azimuth_deg: np.ndarray  #: clockwise from true north [deg]
     distance_km: np.ndarray | None = None  #: topocentric with parallax, else geocentric [km]
 
