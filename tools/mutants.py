@@ -31,6 +31,12 @@ extra first)::
                                                        # editing the equivalent list)
     .venv/bin/python tools/mutants.py --list           # the groups, modules and test files
 
+A group's folder keeps mutmut's results: a second run tests again only the mutants that were
+not killed (after a new test, the survivors), then whatever mutmut has not checked (mutants
+of edited functions); ``--resume`` tests only the never-checked ones (a run cut short);
+``--fresh`` starts over.  mutmut itself forgets all of a group's results when the group's test
+selection changes (a listed test file appears, or a test failing without mutants is left out).
+
 After a run, mutmut's own commands work inside a group's folder, e.g.
 ``cd mutants/plan && ../../.venv/bin/mutmut show geoillum.plan.x_make_plan__mutmut_7``
 (or ``browse``, or ``run NAME`` to retest one mutant after adding a test).
@@ -47,6 +53,7 @@ import pathlib
 import platform
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -76,10 +83,9 @@ FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_t
 # driver warns about one that is in neither, so a new test file is not forgotten.
 T_TIME = ["tests/test_timescale.py", "tests/test_corrections.py", "tests/test_ephemeris_de421.py"]
 T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "tests/test_corrections.py",
-           "tests/test_point_hard_cases.py"]
+           "tests/test_point_hard_cases.py", "tests/test_apparent_altitude.py", "tests/test_continuity.py"]
 T_RASTER = ["tests/test_hard_cases.py", "tests/test_precision.py", "tests/test_independent_cells.py"]
-T_TERRAIN = ["tests/test_terrain_geometry.py", "tests/test_terrain_normals.py", "tests/test_terrain_readers.py",
-             "tests/test_horizons.py", "tests/test_shadows.py", "tests/test_synthetic_terrain.py"]
+ROTATION = "tests/test_hard_cases.py::test_rotation_invariance"  #: normals and sector shadows, rotated
 T_JOB = ["tests/test_job.py", "tests/test_resume_parts.py", "tests/test_negligible_channels.py"]
 #: never run for mutants: dask clusters (minutes each; the work runs in subprocesses mutmut does
 #: not see), subprocesses and signals, a tmpfs, pyvista, and the CLI / config-validation tests
@@ -110,6 +116,7 @@ class Group:
     tests: tuple[str, ...]  #: the group's test files
     functions: dict | None = None  #: {module path: [function names]} restricting a module
     deselect: tuple[str, ...] = ()  #: test ids left out of the group's tests
+    exclude: tuple[str, ...] = ()  #: functions not mutated (``Class.method`` for a method)
 
     @property
     def selection(self) -> list[str]:
@@ -118,29 +125,46 @@ class Group:
         return files + [a for t in self.deselect for a in ("--deselect", t)]
 
 
-def _g(modules, tests, functions=None, deselect=()) -> Group:
-    return Group(tuple(modules), tuple(dict.fromkeys(tests)), functions, tuple(deselect))
+def _g(modules, tests, functions=None, deselect=(), exclude=()) -> Group:
+    return Group(tuple(modules), tuple(dict.fromkeys(tests)), functions, tuple(deselect), tuple(exclude))
+
+
+#: text for people, not results: the dry-run plan description and the stage-timing table
+PRESENTATION = ("TimestepPlan.describe", "RunPlan.describe", "Stages.table")
 
 
 GROUPS: dict[str, Group] = {
     "timescale": _g(["geoillum/timescale.py"], T_TIME + ["tests/test_config.py"]),
     "ephemeris": _g(["geoillum/sun.py", "geoillum/moon.py", "geoillum/coordinates.py", "geoillum/ephemeris.py"],
                     T_TIME + ["tests/test_point_hard_cases.py", "tests/test_precision.py",
-                              "tests/test_bright_limb.py"]),
+                              "tests/test_bright_limb.py", "tests/test_apparent_altitude.py"]),
     "light": _g(["geoillum/sources.py", "geoillum/moonmag.py", "geoillum/usno.py", "geoillum/nightsky.py",
                  "geoillum/atmosphere.py", "geoillum/chain.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),
-    "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_soundness.py"]),
-    "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py"]),
+    "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_soundness.py", "tests/test_continuity.py",
+                                                         "tests/test_apparent_altitude.py"], exclude=PRESENTATION),
+    "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py"], exclude=PRESENTATION),
     "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_accuracy.py"],
               {"geoillum/job.py": JOB_FUNCTIONS}),
-    "terrain": _g(["geoillum/terrain/geometry.py", "geoillum/terrain/normals.py", "geoillum/terrain/horizons.py",
-                   "geoillum/terrain/shadows.py"], T_TERRAIN + ["tests/test_hard_cases.py"],
+    # terrain/ in three groups, so that each module's survivors run only its own direct tests
+    # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
+    "geometry": _g(["geoillum/terrain/geometry.py"],
+                   ["tests/test_terrain_geometry.py", "tests/test_terrain_readers.py", "tests/test_synthetic_terrain.py",
+                    "tests/test_terrain_normals.py"]),
+    "normals": _g(["geoillum/terrain/normals.py"],
+                  ["tests/test_terrain_normals.py", "tests/test_synthetic_terrain.py", ROTATION]),
+    "shadows": _g(["geoillum/terrain/horizons.py", "geoillum/terrain/shadows.py"],
+                  ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_synthetic_terrain.py", ROTATION],
                   deselect=RAY_MARCH_LOW_SUN),
     "georef": _g(["geoillum/io/georef.py"], ["tests/test_io_exr.py", "tests/test_io_gis.py",
                                              "tests/test_resume_parts.py"]),
 }
+
+
+#: names for several groups at once (``--only terrain``)
+ALIASES = {"terrain": ["geometry", "normals", "shadows"],
+           "physics": ["timescale", "ephemeris", "light", "surface"]}
 
 
 def unassigned_tests() -> list[str]:
@@ -176,20 +200,38 @@ def _by_function(names) -> list[str]:
     return sorted(names, key=lambda k: (split_name(k)[1], int(k.rsplit("_", 1)[1])))
 
 
+def functions_of(path: str) -> list[str]:
+    """The module's functions and methods (``Class.method``), as mutmut names them."""
+    import ast
+
+    out = []
+    for node in ast.parse((ROOT / path).read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out.append(node.name)
+        elif isinstance(node, ast.ClassDef):
+            out += [f"{node.name}.{n.name}" for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+    return out
+
+
 def patterns(group: Group, modules: list[str]) -> list[str]:
     """``mutmut run`` name patterns for the scoped functions of ``modules``."""
     out = []
     for path in modules:
         mod = module_of(path)
         funcs = (group.functions or {}).get(path)
-        out += [f"{mod}.x_{f}__mutmut_*" for f in funcs] if funcs else [f"{mod}.x_*", f"{mod}.xǁ*"]
+        if funcs is None and group.exclude:
+            funcs = [f for f in functions_of(path) if f not in group.exclude]
+        if funcs is None:
+            out += [f"{mod}.x_*", f"{mod}.xǁ*"]
+        else:
+            out += [f"{mod}.x{'ǁ' + f.replace('.', 'ǁ') if '.' in f else '_' + f}__mutmut_*" for f in funcs]
     return out
 
 
 def in_scope(group: Group, path: str, mutant: str) -> bool:
     mod, func = split_name(mutant)
     funcs = (group.functions or {}).get(path)
-    return mod == module_of(path) and (funcs is None or func in funcs)
+    return mod == module_of(path) and (funcs is None or func in funcs) and func not in group.exclude
 
 
 # ------------------------------------------------------------------------------ a group's folder
@@ -270,7 +312,8 @@ def sync_sources(work: pathlib.Path, group: Group) -> None:
 
 
 # ------------------------------------------------------------------------------ running mutmut
-def mutmut(work: pathlib.Path, *args, log=None) -> str:
+def mutmut(work: pathlib.Path, *args, log=None) -> tuple[int, str]:
+    """Run mutmut in a group's folder: (exit code, output); with ``log``, the output is appended there."""
     env = dict(os.environ)
     env.pop("MUTANT_UNDER_TEST", None)
     env.update(FORK_SAFE)
@@ -279,10 +322,29 @@ def mutmut(work: pathlib.Path, *args, log=None) -> str:
     cmd = [PY, "-m", "mutmut", *args]
     if log is None:
         p = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True)
-        return p.stdout + p.stderr
-    with open(log, "w") as f:
-        subprocess.run(cmd, cwd=work, env=env, stdout=f, stderr=subprocess.STDOUT, text=True)
-    return pathlib.Path(log).read_text(errors="replace")
+        return p.returncode, p.stdout + p.stderr
+    start = log.stat().st_size if log.exists() else 0
+    with open(log, "a") as f:
+        shown = " ".join(args[:6]) + (f" … ({len(args) - 3} names)" if len(args) > 6 else "")
+        f.write(f"\n[tools/mutants.py {_dt.datetime.now():%Y-%m-%d %H:%M:%S}] mutmut {shown}\n")
+        f.flush()
+        p = subprocess.run(cmd, cwd=work, env=env, stdout=f, stderr=subprocess.STDOUT, text=True)
+        f.write(f"\n[tools/mutants.py {_dt.datetime.now():%Y-%m-%d %H:%M:%S}] mutmut exited with {p.returncode}\n")
+    with open(log, errors="replace") as f:
+        f.seek(start)
+        return p.returncode, f.read()
+
+
+def statuses(work: pathlib.Path) -> dict[str, str]:
+    """{mutant name: mutmut's verdict} of a group's folder ({} before its first run)."""
+    if not any((work / "mutants").rglob("*.meta")):
+        return {}
+    out = {}
+    for line in mutmut(work, "results", "--all", "true")[1].splitlines():
+        m = re.match(r"^\s+(\S+__mutmut_\d+): (.+)$", line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
 
 
 _SHOW = r"""
@@ -310,8 +372,8 @@ def show_all(work: pathlib.Path, names: list[str]) -> dict[str, str]:
     return diffs
 
 
-def change_of(diff: str, context: int = 25) -> str:
-    """The mutation in one line, ``old → new``, trimmed to a little context around the change."""
+def change_of(diff: str, context: int = 25, width: int = 110) -> str:
+    """The mutation in one line, ``old → new``: the changed part with a little context."""
     minus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
     plus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
     if not minus and not plus:
@@ -324,12 +386,35 @@ def change_of(diff: str, context: int = 25) -> str:
     while suf < min(len(old), len(new)) - pre and old[-1 - suf] == new[-1 - suf]:
         suf += 1
     a0 = max(0, pre - context)
-    a1, b1 = len(old) - max(0, suf - context), len(new) - max(0, suf - context)
 
-    def cut(s, end):
-        return ("…" if a0 else "") + s[a0:end][:160] + ("…" if end < len(s) else "")
+    def cut(s):
+        end = len(s) - max(0, suf - context)
+        part = s[a0:end]
+        if len(part) > width:  # a long changed stretch: its start and its end
+            part = part[:width - 40] + " … " + part[-37:]
+        return ("…" if a0 else "") + part + ("…" if end < len(s) else "")
 
-    return f"`{cut(old, a1)}` → `{cut(new, b1)}`"
+    return f"`{cut(old)}` → `{cut(new)}`"
+
+
+def write_diffs() -> None:
+    """mutants/survivors.diff: the survivors' diffs of every group's last run."""
+    WORK.mkdir(exist_ok=True)
+    DIFFS.write_text("".join((WORK / n / "survivors.diff").read_text() for n in GROUPS
+                             if (WORK / n / "survivors.diff").exists()))
+
+
+def diffs_from_file(path: pathlib.Path) -> dict[str, str]:
+    """{mutant name: its diff} from a survivors.diff written by an earlier run."""
+    out, name = {}, None
+    for line in path.read_text().splitlines(keepends=True) if path.exists() else []:
+        m = re.match(r"^# (\S+__mutmut_\d+): ", line)
+        if m:
+            name = m.group(1)
+            out[name] = ""
+        if name:
+            out[name] += line
+    return out
 
 
 def _git(*args) -> str:
@@ -368,34 +453,57 @@ def baseline_failures(work: pathlib.Path, group: Group, extra: list[str]) -> lis
     return failed
 
 
-def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_children: int) -> dict:
+def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_children: int,
+              resume: bool = False) -> dict:
+    """Run mutmut on ``modules`` of a group.  In a folder with earlier results, only the mutants that
+    were not killed are run again (only those never checked with ``resume``), and then those
+    mutmut has not checked (new or changed code, or a run cut short); ``fresh`` starts over."""
     work = prepare(name, group, fresh)
     log = work / "run.log"
     print(f"[{name}] mutmut run: {', '.join(modules)}  (log: {log.relative_to(ROOT)})", flush=True)
+
+    def scoped(st):
+        return {k: v for k, v in st.items() if any(in_scope(group, p, k) for p in modules)}
+
     t0 = time.perf_counter()
+    before = scoped(statuses(work))
+    todo = sorted(k for k, v in before.items() if (v == "not checked" if resume else v not in KILLED))
+    names = todo or sorted(before)[:1] or patterns(group, modules)  # (one name regenerates the mutants)
     broken: list[str] = []
-    for attempt in (1, 2):
-        out = mutmut(work, "run", "--max-children", str(max_children), *patterns(group, modules), log=log)
-        speed = re.findall(r"([\d.]+) mutations/second", out)
-        if speed or attempt == 2 or not re.search(r"failed to collect stats|Failed to run clean test", out):
+    checked_baseline = False
+    speed: list[str] = []
+    st: dict[str, str] = {}
+    for attempt in range(1, 5):
+        rc, out = mutmut(work, "run", "--max-children", str(max_children), *names, log=log)
+        speed = re.findall(r"([\d.]+) mutations/second", out) or speed
+        stopped = re.search(r"failed to collect stats|Failed to run clean test", out)
+        if stopped and not checked_baseline:
+            # a test that fails without any mutant (someone's work in progress) stops mutmut:
+            # leave it out, say so, and run again
+            checked_baseline = True
+            broken = baseline_failures(work, group, [])
+            if broken:
+                print(f"[{name}] failing without any mutant, left out: {', '.join(broken)}", flush=True)
+                group = dataclasses.replace(group, deselect=group.deselect + tuple(broken))
+                (work / "pyproject.toml").write_text(group_pyproject(group))
+                continue
+        if "nothing matches" in out and names != patterns(group, modules):
+            names = patterns(group, modules)  # the names of an earlier run are gone (edited code)
+            continue
+        if stopped:
+            break  # still failing without mutants: no use trying again
+        st = scoped(statuses(work))
+        pending = sorted(k for k, v in st.items() if v == "not checked")
+        if not pending or attempt == 4:
             break
-        # a test that fails without any mutant (someone's work in progress) stops mutmut: leave it
-        # out, say so, and run again
-        broken = baseline_failures(work, group, [])
-        if not broken:
-            break
-        print(f"[{name}] failing without any mutant, left out: {', '.join(broken)}", flush=True)
-        group = dataclasses.replace(group, deselect=group.deselect + tuple(broken))
-        (work / "pyproject.toml").write_text(group_pyproject(group))
+        print(f"[{name}] mutmut exited with {rc} and left {len(pending)} mutants unchecked; "
+              "running those again", flush=True)
+        names = pending
     wall = time.perf_counter() - t0
-    if not speed:  # mutmut stopped before testing mutants (a failing clean run, a crash...)
+    if not st:
         tail = "\n".join(ln for ln in out.replace("\r", "\n").splitlines()[-40:] if ln.strip())
-        raise GroupFailed(f"[{name}] mutmut stopped before testing the mutants; the end of {log}:\n{tail}")
-    status = {}
-    for line in mutmut(work, "results", "--all", "true").splitlines():
-        m = re.match(r"^\s+(\S+__mutmut_\d+): (.+)$", line)
-        if m:
-            status[m.group(1)] = m.group(2).strip()
+        raise GroupFailed(f"[{name}] mutmut tested no mutant; the end of {log}:\n{tail}")
+    status = st
     date = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
     per = {}
     for path in modules:
@@ -413,10 +521,13 @@ def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_c
         per[path] = {"counts": counts, "survivors": [item(k) for k in undetected],
                      "timeouts": [item(k) for k in slow], "date": date, "run_wall_s": wall,
                      "diffs": "".join(diffs.get(k, f"# {k}: (no diff)\n") for k in undetected)}
+    kept = {k: d for k, d in diffs_from_file(work / "survivors.diff").items()  # the group's other modules
+            if split_name(k)[0] not in {module_of(p) for p in modules}}
+    (work / "survivors.diff").write_text("".join(kept.values()) + "".join(r["diffs"] for r in per.values()))
     return {"group": name, "modules": per, "modules_run": list(modules), "wall_s": wall, "date": date,
             "commit": _git("rev-parse", "--short", "HEAD"),
             "dirty": bool(_git("status", "--porcelain", "--", *modules, "tests")),
-            "mutations_per_s": float(speed[-1]), "tests": [t for t in group.tests if (ROOT / t).exists()],
+            "mutations_per_s": float(speed[-1]) if speed else None, "tests": [t for t in group.tests if (ROOT / t.split("::")[0]).exists()],
             "deselect": list(group.deselect), "failing": broken,
             "complete": all("not checked" not in r["counts"] for r in per.values())}
 
@@ -437,6 +548,20 @@ edited: the driver warns about entries that name no surviving mutant.
 """
 
 
+def prune(data: dict) -> dict:
+    """Drop stored results of groups and modules that ``GROUPS`` no longer has (or has elsewhere)."""
+    groups = data.get("groups", {})
+    for name in list(groups):
+        if name not in GROUPS:
+            del groups[name]
+            continue
+        mods = groups[name]["modules"]
+        for path in list(mods):
+            if path not in GROUPS[name].modules:
+                del mods[path]
+    return data
+
+
 def read_doc() -> tuple[str, dict]:
     """(the "Equivalent mutants" section as written, the data stored by earlier runs)."""
     if not DOC.exists():
@@ -445,7 +570,7 @@ def read_doc() -> tuple[str, dict]:
     data = {}
     i = text.find(DATA_OPEN)
     if i >= 0:
-        data = json.loads(text[i + len(DATA_OPEN):text.find(DATA_CLOSE, i)])
+        data = prune(json.loads(text[i + len(DATA_OPEN):text.find(DATA_CLOSE, i)]))
         text = text[:i]
     k = text.find(EQ_HEADING)
     if k < 0:
@@ -534,6 +659,9 @@ Not mutated, and why:
   `@staticmethod`s are mutated.
 - Module-level code (constants, tables, dataclass fields) is not mutated by mutmut 3: only
   function and method bodies and their simple default arguments.
+- Text for people, not results: `plan.TimestepPlan.describe`, `plan.RunPlan.describe` (the
+  `--dry-run` description) and `engine.Stages.table` (the stage-timing table). Their mutants
+  changed only wording, and each survivor cost a full pass of the plan's tests (over a minute).
 
 Tests: each group runs only its own test files (the table above; `GROUPS` in
 `tools/mutants.py`); per mutant, mutmut runs only those of them that reach the mutated function,
@@ -543,8 +671,8 @@ the distributed and tiled-distributed tests (dask clusters; the work happens in 
 mutmut does not see), the signal tests (subprocesses), the disk-full tests (tmpfs), previews, the
 CLI and config-validation tests and the benchmarks. Left out of one group: in `light`, the three
 raster property tests of `test_hard_cases.py` (random DEMs × scenes, 10–40 s each; the light
-models are reached by the point tests, far cheaper per survivor; `surface`, `plan`, `engine` and
-`terrain` keep them); in `terrain`, the ray-march comparisons on real DEMs at the Sun's 2° and 5°
+models are reached by the point tests, far cheaper per survivor; `surface`, `plan` and `engine`
+keep them); in `shadows`, the ray-march comparisons on real DEMs at the Sun's 2° and 5°
 (two minutes together, which each survivor reaching them would pay; the 10° cases stay).
 
 Hypothesis runs with its `ci` profile (derandomized, no example database), so every mutant meets
@@ -552,7 +680,10 @@ the same examples. A mutant's time limit is mutmut's: 15 × (its tests' time + 1
 mutmut forks each mutant's test process from the one that ran the tests once; numba's OpenMP
 threading layer and OpenEXR's thread pool do not survive a fork, so the driver runs mutmut with
 `NUMBA_THREADING_LAYER=workqueue` and `OPENIMAGEIO_OPTIONS=exr_threads=-1` (neither changes a
-result). mutmut's work folders are `mutants/<group>/` (git-ignored); `--fresh` starts them over.
+result). mutmut's work folders are `mutants/<group>/` (git-ignored): a rerun tests again the
+survivors and whatever mutmut has not checked yet (edited functions), `--resume` only the latter
+(after a run was cut short), `--fresh` starts over; mutmut forgets a group's results by itself
+when the group's test selection changes.
 """
 
 
@@ -568,7 +699,8 @@ def render(section: str, data: dict) -> str:
             " (" + ", ".join(pathlib.Path(p).stem for p in g["modules_run"]) + " only)"
         flag = "" if g.get("complete", True) else " (incomplete)"
         rev = f" at {g['commit']}" + (" + uncommitted changes" if g.get("dirty") else "") if g.get("commit") else ""
-        runs.append(f"| {name} | {mods} | {g['date']}{rev}{run_mods} | {_hms(g['wall_s'])}{flag} | "
+        wall = _hms(g["wall_s"]) + (f" (resumed after {_hms(g['resumed_after_s'])})" if g.get("resumed_after_s") else "")
+        runs.append(f"| {name} | {mods} | {g['date']}{rev}{run_mods} | {wall}{flag} | "
                     f"{g.get('mutations_per_s') or 0:.2f} | "
                     + ", ".join(f"`{t.removeprefix('tests/')}`" for t in g["tests"])
                     + "".join(f"; not `{t.removeprefix('tests/')}`" + (" (failing without mutants)" if t in
@@ -668,14 +800,14 @@ def select(only: str | None) -> dict[str, list[str]]:
         return {n: list(g.modules) for n, g in GROUPS.items()}
     chosen: dict[str, list[str]] = {}
     for word in filter(None, re.split(r"[,\s]+", only.strip())):
-        if word in GROUPS:
-            hits = [(word, p) for p in GROUPS[word].modules]
+        if word in GROUPS or word in ALIASES:
+            hits = [(n, p) for n in ALIASES.get(word, [word]) for p in GROUPS[n].modules]
         else:
             hits = [(n, p) for n, g in GROUPS.items() for p in g.modules
                     if word in (p, pathlib.Path(p).stem, module_of(p), module_of(p).removeprefix("geoillum."))]
         if not hits:
             stems = sorted({pathlib.Path(p).stem for g in GROUPS.values() for p in g.modules})
-            raise SystemExit(f"--only: no group or module {word!r}; groups: {', '.join(GROUPS)}; "
+            raise SystemExit(f"--only: no group or module {word!r}; groups: {', '.join([*GROUPS, *ALIASES])}; "
                              f"modules: {', '.join(stems)}")
         for n, p in hits:
             if p not in chosen.setdefault(n, []):
@@ -684,7 +816,8 @@ def select(only: str | None) -> dict[str, list[str]]:
 
 
 def _last_run(a, wall: float, chosen, *, done: bool) -> dict:
-    cmd = "tools/mutants.py" + (f" --only {a.only}" if a.only else "") + (" --fresh" if a.fresh else "")
+    cmd = "tools/mutants.py" + (f" --only {a.only}" if a.only else "") + (" --fresh" if a.fresh else "") \
+        + (" --resume" if a.resume else "")
     return {"command": cmd, "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
             "wall_s": wall, "groups": list(chosen), "done": done,
             "machine": f"{os.cpu_count()} CPUs, Python {platform.python_version()}, "
@@ -698,11 +831,21 @@ def main(argv=None) -> int:
                     help="mutants tested at once (default: the CPU count)")
     ap.add_argument("--fresh", action="store_true",
                     help="delete the groups' work folders first (mutmut then re-learns which tests reach what)")
+    ap.add_argument("--resume", action="store_true",
+                    help="in folders with earlier results, test only the mutants never checked (a run cut "
+                         "short); by default the survivors are tested again too")
     ap.add_argument("--report", action="store_true", help="only re-render docs/mutation.md from its stored data")
     ap.add_argument("--no-doc", action="store_true", help="leave docs/mutation.md as it is")
     ap.add_argument("--list", action="store_true", help="print the groups, their modules and test files")
     a = ap.parse_args(argv)
     os.chdir(ROOT)
+
+    def stop(signum, frame):  # say so in the output, then unwind (subprocess.run kills mutmut)
+        print(f"[tools/mutants.py] stopped by signal {signum}", file=sys.stderr, flush=True)
+        raise SystemExit(128 + signum)
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, stop)
     if a.list:
         for n, g in GROUPS.items():
             extra = "".join(f" ({p}: {', '.join(f)})" for p, f in (g.functions or {}).items())
@@ -711,6 +854,12 @@ def main(argv=None) -> int:
         return 0
     section, data = read_doc()
     if a.report:
+        diffs = diffs_from_file(DIFFS)  # the one-line changes again, from the diffs of the last runs
+        for g in data.get("groups", {}).values():
+            for r in g["modules"].values():
+                for s in r["survivors"] + r.get("timeouts", []):
+                    if s["name"] in diffs:
+                        s["change"] = change_of(diffs[s["name"]])
         write_doc(section, data)
         print_summary(section, data, list(data.get("groups", {})))
         return 0
@@ -721,7 +870,8 @@ def main(argv=None) -> int:
     except ImportError:
         raise SystemExit("mutmut is not installed: make mutants (or .venv/bin/pip install -e '.[mutants]')")
     chosen = select(a.only)
-    for path in sorted({t for g in GROUPS.values() for t in g.tests if not (ROOT / t).exists()}):
+    for path in sorted({t.split("::")[0] for g in GROUPS.values() for t in g.tests
+                        if not (ROOT / t.split("::")[0]).exists()}):
         print(f"note: {path} (listed in GROUPS) does not exist; left out", flush=True)
     for path in unassigned_tests():
         print(f"warning: {path} is in no group of tools/mutants.py and not in NOT_RUN: its tests kill "
@@ -735,17 +885,20 @@ def main(argv=None) -> int:
     data.setdefault("groups", {})
     data["mutmut"] = mutmut_version
     t0 = time.perf_counter()
-    diffs, failed = [], []
+    failed = []
     for name, modules in chosen.items():
         try:
-            res = run_group(name, GROUPS[name], modules, fresh=a.fresh, max_children=a.max_children)
+            res = run_group(name, GROUPS[name], modules, fresh=a.fresh, max_children=a.max_children,
+                            resume=a.resume)
         except GroupFailed as e:
             print(e, file=sys.stderr, flush=True)
             failed.append(name)
             continue
         for r in res["modules"].values():
-            diffs.append(r.pop("diffs"))
+            r.pop("diffs")
         old = data["groups"].get(name)
+        if old and a.resume:  # the time of the run that was cut short, and of earlier resumptions
+            res["resumed_after_s"] = old.get("wall_s", 0) + old.get("resumed_after_s", 0)
         if old and set(modules) != set(GROUPS[name].modules):  # part of a group: keep its other modules
             res["modules"] = {**{p: r for p, r in old["modules"].items() if p not in modules}, **res["modules"]}
         data["groups"][name] = res
@@ -755,8 +908,7 @@ def main(argv=None) -> int:
             write_doc(section, data)
     wall = time.perf_counter() - t0
     data["last_run"] = _last_run(a, wall, chosen, done=True)
-    WORK.mkdir(exist_ok=True)
-    DIFFS.write_text("".join(diffs))
+    write_diffs()
     if not a.no_doc and len(failed) < len(chosen):
         write_doc(section, data)
     print_summary(section, data, [n for n in chosen if n not in failed])
