@@ -96,6 +96,24 @@ def stars_light(scene: Scene, shape, c) -> SourceLight:
     return SourceLight("stars", e_toa, _through_atmosphere(scene, e_toa, alt, c), enu, alt)
 
 
+def sky_horizontal_lux(scene: Scene, eph: Ephemeris, source: str, altitude_deg) -> np.ndarray:
+    """Sky light of the Sun or the Moon on a horizontal plane at apparent altitudes [lux].
+
+    The Sun: USNO Circular 171's ATMOS sky term while it is up; at or below the horizon, the
+    scene's ``twilight.model`` (``circular171`` → Janiczek & DeYoung 1987, ``urban2013`` → the
+    Explanatory Supplement's table).  The Moon: Circular 171's sky term at the phase angle and
+    the geocentric lunar distance.  Grows with the altitude (the plan bounds it with that).
+    """
+    from . import usno
+
+    alt = np.asarray(altitude_deg, dtype=np.float64)
+    if source == "sun":
+        model = "janiczek1987" if scene["twilight.model"] == "circular171" else "urban2013"
+        day = usno.sun_sky_horizontal_lux(np.maximum(alt, 0.0))
+        return np.where(alt > 0, day, usno.twilight_sky_lux(alt, model=model))
+    return usno.moon_sky_horizontal_lux(alt, np.degrees(eph.phase_angle_rad), eph.moon_distance_km)
+
+
 def diffuse_horizontal(scene: Scene, eph: Ephemeris, sun: SourceDirection | None, moon: SourceDirection | None,
                        shape) -> dict[str, np.ndarray]:
     """Diffuse sources on a horizontal plane [lux]: twilight/sky light, night background.
@@ -106,16 +124,10 @@ def diffuse_horizontal(scene: Scene, eph: Ephemeris, sun: SourceDirection | None
     """
     out: dict[str, np.ndarray] = {}
     if scene["twilight.enabled"]:
-        from . import usno
-
         if sun is not None:
-            alt = sun.altitude_deg
-            model = "janiczek1987" if scene["twilight.model"] == "circular171" else "urban2013"
-            day = usno.sun_sky_horizontal_lux(np.maximum(alt, 0.0))
-            out["sun.sky"] = np.broadcast_to(np.where(alt > 0, day, usno.twilight_sky_lux(alt, model=model)), shape)
+            out["sun.sky"] = np.broadcast_to(sky_horizontal_lux(scene, eph, "sun", sun.altitude_deg), shape)
         if moon is not None:
-            out["moon.sky"] = np.broadcast_to(usno.moon_sky_horizontal_lux(
-                moon.altitude_deg, np.degrees(eph.phase_angle_rad), eph.moon_distance_km), shape)
+            out["moon.sky"] = np.broadcast_to(sky_horizontal_lux(scene, eph, "moon", moon.altitude_deg), shape)
     if scene["stars.enabled"] and scene["stars.model"] == "airglow":
         from . import nightsky
 

@@ -207,16 +207,11 @@ def _diffuse_floor_lux(scene: Scene, eph: Ephemeris, coarse_lat, coarse_lon, hal
 
 
 def _sky_lux_at(scene: Scene, eph: Ephemeris, source: str, altitude_deg: float) -> float:
-    """Horizontal sky light of a source at an altitude (the tile's highest) [lux]."""
-    from . import usno
+    """Horizontal sky light of a source at an altitude (the tile's highest) [lux]: the
+    engine's own :func:`geoillum.chain.sky_horizontal_lux`, which grows with the altitude."""
+    from . import chain
 
-    alt = np.array(float(altitude_deg))
-    if source == "sun":
-        if alt > 0:
-            return float(usno.sun_sky_horizontal_lux(alt))
-        model = "janiczek1987" if scene["twilight.model"] == "circular171" else "urban2013"
-        return float(usno.twilight_sky_lux(alt, model=model))
-    return float(usno.moon_sky_horizontal_lux(alt, float(np.degrees(eph.phase_angle_rad)), float(eph.moon_distance_km)))
+    return float(chain.sky_horizontal_lux(scene, eph, source, float(altitude_deg)))
 
 
 def _night_floor_lux(scene: Scene) -> float:

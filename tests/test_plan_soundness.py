@@ -147,8 +147,8 @@ def cases():
                      st.sampled_from(("undeger2009", "planning")), st.integers(0, 2**32 - 1))
 
 
-def build_case(kind, place, src, boundary, preset, seed) -> Case:
-    """A tile, a scene and INSTANTS instants."""
+def build_case(kind, place, src, boundary, preset, seed, overrides=None) -> Case:
+    """A tile, a scene and INSTANTS instants (``overrides``: scene options set after the draws)."""
     rng = np.random.default_rng(seed)
     targeted = ""  # how the case was put on a decision boundary, if it was
     if place == "depression":  # lidar cells below sea level at moonrise: what only the margin covers
@@ -166,6 +166,7 @@ def build_case(kind, place, src, boundary, preset, seed) -> Case:
         "directions": "per_cell", "skip_negligible": True,
         "terrain.shadows": False, "terrain.sky_view": False,
     }
+    options.update(overrides or {})
     scene = resolve_scene(preset, options)
     jd0 = rng.uniform(JD_1950, JD_2050)
     step_min = rng.uniform(0.5, 30.0)
@@ -477,3 +478,40 @@ def test_a_term_below_half_an_ulp_of_the_floor_changes_no_float32_total(log_floo
     assert np.all(terms < limit)
     assert np.array_equal(totals + terms, totals)  # float32 + float32 in float32
     assert limit >= 0.25 * floor * 2.0 ** -24  # and no needlessly small bound (within the binade: ≥ ¼)
+
+
+@settings(max_examples=80, derandomize=True, database=None, deadline=None, suppress_health_check=list(HealthCheck))
+@given(spec=cases(), sky_view=st.sampled_from((True, False, False)))
+def test_the_day_sky_floor_holds_in_every_cell_and_is_used_when_the_sun_is_up(spec, sky_view):
+    """What makes starlight negligible in daylight: the plan's floor of the Sun's sky light.
+
+    It must be a lower bound of the sky light every cell gets (``sky.lux`` from the engine,
+    any slope; with the sky-view factor a canyon sees little sky, so then there is no floor),
+    and, once the Sun is up at every cell by more than twice the plan's margin, it must be
+    positive without the sky-view factor (else daylight never lets the plan drop a term).
+    """
+    case = build_case(*spec, overrides={"twilight.enabled": True, "terrain.sky_view": sky_view,
+                                        "terrain.shadows": False})
+    dem, scene = case.dem, case.scene
+    ny, nx = dem.shape
+    geom = case.geom
+    lat2 = np.broadcast_to(geom["lat_deg"].values, (ny, nx))
+    lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
+    eph = compute_ephemeris(case.jd, delta_t=scene["delta_t"])
+    clat, clon, half = coarse_grid(geom, ny, nx)
+    plan = make_plan(scene, eph, coarse_lat=clat, coarse_lon=clon, half_diag_deg=half,
+                     centre_lat=float(lat2[ny // 2, nx // 2]), centre_lon=float(lon2[ny // 2, nx // 2]))
+    terrain = prepare_terrain(dem, scene, Stages(), geometry=geom)
+    elev = np.asarray(dem.values, dtype=np.float64)
+    for tp in plan.timesteps:
+        e = eph.at(tp.index)
+        floor = plan_mod._diffuse_floor_lux(scene, e, clat, clon, half)
+        where = f"{case.label}, sky view {sky_view}, timestep {tp.index} ({tp.time_utc}), floor {floor!r} lx"
+        forced = _forced(tp, diffuse="sun.sky") if "sun.sky" not in tp.diffuse else tp
+        forced = dataclasses.replace(forced, diffuse=tuple(k for k in forced.diffuse if k != "moon.sky"))
+        sky = light_timestep(terrain, scene, e, forced, Stages())[0]["sky.lux"]
+        low = float(np.nanmin(sky))
+        assert floor <= low * (1.0 + 2.0 ** -20), f"the floor exceeds a cell's sun sky light {low!r} lx: {where}"
+        alt = source_direction(e, "sun", lat2, lon2, elev, parallax=False, refraction=scene["refraction"]).altitude_deg
+        if not sky_view and float(np.min(alt)) > 2.0 * _margin_deg(e, "sun", scene, half, 0.0):
+            assert floor > 0.0, f"the Sun is up by >= {float(np.min(alt)):.3f} deg everywhere but no floor: {where}"
