@@ -96,15 +96,19 @@ def _as_dx_rows(dx_m, ny):
 
 def _frame_of(z, flat, flip, cache):
     """The sweep frame (cached): z (steep) or z.T (flat), rows reversed when ``flip``;
-    float32 DEMs keep float32 frames (exact: all arithmetic is float64)."""
+    float32 DEMs keep float32 frames (exact: all arithmetic is float64).  A read-only DEM is
+    copied: the kernels take writeable arrays only, so that numba compiles one specialisation
+    (a read-only array is another type: a second compile of every kernel, minutes on a fresh
+    clone)."""
     fdt = np.float32 if z.dtype == np.float32 else np.float64
     key = ("flat" if flat else "steep", bool(flip))
     if key not in cache:
-        if not flat and not flip and z.dtype == fdt and z.flags.c_contiguous:
+        if not flat and not flip and z.dtype == fdt and z.flags.c_contiguous and z.flags.writeable:
             cache[key] = z
         else:
             cache[key] = np.empty(z.shape[::-1] if flat else z.shape, dtype=fdt)
-            _frame(np.ascontiguousarray(z, dtype=fdt), bool(flat), bool(flip), cache[key])
+            src = np.ascontiguousarray(z, dtype=fdt)
+            _frame(src if src.flags.writeable else src.copy(), bool(flat), bool(flip), cache[key])
     skey = ("spans",) + key
     if skey not in cache:
         cache[skey] = _nodata_spans(cache[key])
