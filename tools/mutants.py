@@ -86,7 +86,7 @@ T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "
            "tests/test_point_hard_cases.py", "tests/test_apparent_altitude.py", "tests/test_continuity.py"]
 T_RASTER = ["tests/test_hard_cases.py", "tests/test_precision.py", "tests/test_independent_cells.py"]
 ROTATION = "tests/test_hard_cases.py::test_rotation_invariance"  #: normals and sector shadows, rotated
-T_JOB = ["tests/test_job.py", "tests/test_resume_parts.py", "tests/test_negligible_channels.py"]
+T_JOB = ["tests/test_job.py", "tests/test_resume_parts.py", "tests/test_negligible_channels.py", "tests/test_part_headers.py"]
 #: never run for mutants: dask clusters (minutes each; the work runs in subprocesses mutmut does
 #: not see), subprocesses and signals, a tmpfs, pyvista, and the CLI / config-validation tests
 #: (they reach the scoped code only through paths the listed files test directly)

@@ -1,0 +1,147 @@
+"""What each timestep part of a stack says about itself, against JPL DE421 (via Skyfield).
+
+A stack's part header (``geoillum:julian_date``, the Sun's and the Moon's altitude and azimuth
+at the tile centre, the Moon's illuminated fraction and phase angle, the stages run and
+skipped) is what a planner reads without opening the pixels, and what ``open_stack`` turns
+into the time coordinates.  Here a small run's headers are compared with Skyfield's DE421
+positions for the same instants and place (the tile's centre cell at 0 m), within the paper
+model's own accuracy (MODEL-NOTES, and tests/test_ephemeris_de421.py's limits); the stages
+listed as run and skipped are checked against the pixels; and the summary's hours are the
+midpoint rule over uneven steps (each instant stands for half the gaps to its neighbours).
+"""
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from badfiles import make_dem, write_cfg
+from geoillum.config import load_config
+
+skyfield_api = pytest.importorskip("skyfield.api")
+skyfield_data = pytest.importorskip("skyfield_data")
+almanac = pytest.importorskip("skyfield.almanac")
+
+N = 24  #: cells a side of badfiles.make_dem (3″ cells from 46.5°N, 8°E)
+CELL_DEG = 3.0 / 3600.0
+CENTRE = (46.5 - (N // 2 + 0.5) * CELL_DEG, 8.0 + (N // 2 + 0.5) * CELL_DEG)  #: the centre cell (row, col N//2)
+SUN_DEG = 0.03  #: paper Sun vs DE421 (0.02°) + two refraction formulas above 10° (< 0.01°)
+MOON_DEG = 0.25  #: paper topocentric Moon vs DE421 (MODEL-NOTES p99 0.2°) + refraction
+FRACTION = 0.002  #: tests/test_ephemeris_de421.py FRACTION_MAX
+PHASE_DEG = 0.19  #: tests/test_ephemeris_de421.py PHASE_MAX
+UT1_UTC_D = 1.0 / 86400.0  #: |UT1 − UTC| < 0.9 s: the header's UT Julian date vs Skyfield's UT1 [d]
+
+
+@pytest.fixture(scope="module")
+def de421():
+    with warnings.catch_warnings():  # "finals2000A.all has expired": the built-in ΔT is used
+        warnings.simplefilter("ignore")
+        load = skyfield_api.Loader(skyfield_data.get_skyfield_data_path())
+        return load("de421.bsp"), load.timescale(builtin=True)
+
+
+def _sky(de421, t):
+    """(sun alt, az, moon alt, az [deg], fraction, phase angle [deg]) from DE421, apparent, refracted."""
+    eph, _ = de421
+    site = eph["earth"] + skyfield_api.wgs84.latlon(CENTRE[0], CENTRE[1], elevation_m=0.0)
+    out = []
+    for body in ("sun", "moon"):
+        alt, az, _ = site.at(t).observe(eph[body]).apparent().altaz(temperature_C=10.0, pressure_mbar=1010.0)
+        out += [alt.degrees, az.degrees]
+    return (*out, almanac.fraction_illuminated(eph, "moon", t), almanac.phase_angle(eph, "moon", t).degrees)
+
+
+def _separation_deg(alt1, az1, alt2, az2):
+    a1, z1, a2, z2 = (math.radians(v) for v in (alt1, az1, alt2, az2))
+    c = math.sin(a1) * math.sin(a2) + math.cos(a1) * math.cos(a2) * math.cos(z1 - z2)
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+@pytest.fixture(scope="module")
+def run(de421, tmp_path_factory):
+    """A run at three uneven instants of 2026-06-21 picked from DE421: the Sun up and the Moon
+    down, both up, and night (each source > 10° from the horizon)."""
+    _, ts = de421
+    hours = np.arange(0, 24)
+    t = ts.utc(2026, 6, 21, hours)
+    sun_alt, _, moon_alt, *_ = _sky(de421, t)
+    picks = [int(np.flatnonzero((sun_alt > 20) & (moon_alt < -10))[0]),
+             int(np.flatnonzero((sun_alt > 20) & (moon_alt > 10))[0]),
+             int(np.flatnonzero(sun_alt < -12)[0])]
+    picks = sorted(set(picks))
+    assert len(picks) == 3
+    times = [f"2026-06-21T{int(hours[i]):02d}:00:00Z" for i in picks]
+    folder = tmp_path_factory.mktemp("headers")
+    make_dem(folder / "dem.tif", n=N)
+    cfg = write_cfg(folder, output="path: out/stack.exr\nsummary: {thresholds_lux: [1.0, 1.0e9]}",
+                    scene="{preset: planning}", times="[" + ", ".join(times) + "]")
+    from geoillum import job
+    from geoillum.io.exr import read_exr_headers
+
+    job.run_job(load_config(cfg), progress=False)
+    import geoillum
+
+    ds = geoillum.open_stack(folder / "out" / "stack.exr")
+    headers = [h for h in read_exr_headers(folder / "out" / "stack.exr") if "geoillum:time" in h]
+    return {"times": times, "hours": [int(hours[i]) for i in picks], "headers": headers, "ds": ds}
+
+
+def test_each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421):
+    _, ts = de421
+    assert [h["geoillum:time"] for h in run["headers"]] == run["times"]
+    for h, hour in zip(run["headers"], run["hours"]):
+        t = ts.utc(2026, 6, 21, hour)
+        sun_alt, sun_az, moon_alt, moon_az, fraction, phase = (float(v) for v in _sky(de421, t))
+        where = f"{h['geoillum:time']}: header {h}"
+        assert abs(float(np.ravel(h["geoillum:julian_date"])[0]) - t.ut1) <= UT1_UTC_D, where
+        assert _separation_deg(h["geoillum:sun_altitude_deg"], h["geoillum:sun_azimuth_deg"], sun_alt, sun_az) \
+            <= SUN_DEG, (sun_alt, sun_az, where)
+        assert abs(h["geoillum:sun_altitude_deg"] - sun_alt) <= SUN_DEG, where
+        assert _separation_deg(h["geoillum:moon_altitude_deg"], h["geoillum:moon_azimuth_deg"], moon_alt, moon_az) \
+            <= MOON_DEG, (moon_alt, moon_az, where)
+        assert abs(h["geoillum:moon_fraction"] - fraction) <= FRACTION, (fraction, where)
+        assert abs(h["geoillum:moon_phase_angle_deg"] - phase) <= PHASE_DEG, (phase, where)
+
+
+def test_the_time_coordinates_of_the_stack_are_the_headers(run):
+    ds = run["ds"]
+    for k, h in enumerate(run["headers"]):
+        for name in ("julian_date", "sun_altitude_deg", "sun_azimuth_deg", "moon_altitude_deg", "moon_azimuth_deg",
+                     "moon_fraction", "moon_phase_angle_deg"):
+            assert float(ds[name].values[k]) == float(np.ravel(h[f"geoillum:{name}"])[0]), (name, k)
+
+
+def test_the_stages_a_part_lists_are_those_that_lit_it(run):
+    ds = run["ds"]
+    for k, h in enumerate(run["headers"]):
+        ran = set(h["geoillum:sources"].split(","))
+        skipped = json.loads(h["geoillum:skipped"])
+        assert not ran & set(skipped), h
+        sun_up, moon_up = h["geoillum:sun_altitude_deg"] > 0, h["geoillum:moon_altitude_deg"] > 0
+        for source, up in (("sun", sun_up), ("moon", moon_up)):
+            lux = ds[f"{source}.lux"].values[k]
+            if up:
+                assert source in ran and np.any(lux > 0), (source, h)  # a slope may face away
+            else:
+                assert source not in ran and "below the horizon" in skipped[source], (source, h)
+                assert np.all(lux == 0.0), (source, h)
+        assert "stars" in ran and np.all(ds["stars.lux"].values[k] > 0), h  # airglow: never negligible here
+        assert ("sun.sky" in ran) == (h["geoillum:sun_altitude_deg"] > -18.0 - 1.0) or "sun.sky" in skipped, h
+
+
+def test_summary_hours_are_the_midpoint_rule_over_uneven_steps(run):
+    ds = run["ds"]
+    t = np.array(run["hours"], dtype=np.float64)
+    edges = np.concatenate([[t[0]], 0.5 * (t[1:] + t[:-1]), [t[-1]]])
+    stands_for = np.diff(edges)  # [h]
+    total = ds["total.lux"].values.astype(np.float64)
+    below = (total < 1.0).astype(np.float64)
+    expect_below = np.tensordot(stands_for, below, axes=1)
+    np.testing.assert_allclose(ds["summary.hours_below_1lux"].values, expect_below, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(ds["summary.hours_above_1lux"].values, t[-1] - t[0] - expect_below, rtol=0, atol=1e-5)
+    # every cell is below 1e9 lx throughout: the whole span, first to last instant
+    assert np.all(ds["summary.hours_below_1e+09lux"].values == np.float32(t[-1] - t[0]))
+    assert expect_below.max() > 0 and expect_below.min() < t[-1] - t[0]  # both outcomes occur
