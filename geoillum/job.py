@@ -403,7 +403,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
     k_norm, georef, fp, out_path, common, tiles = js.k_norm, js.georef, js.fp, js.out_path, js.common, js.tiles
     if tiles is not None and backend is not None:
         raise InputError("output.tiles: a backend run writes no tiles; use geoillum.distributed.run_distributed")
-    if not out.overwrite and (tiles.up_to_date() if tiles is not None else _up_to_date(out_path, out, fp, plan)):
+    if not out.overwrite and (tiles.up_to_date() if tiles is not None else _up_to_date(out_path, out, fp, plan, output_targets(cfg, js))):
         summary.up_to_date = True
         summary.outputs.append(str(out_path if tiles is None else tiles.manifest_path))
         summary.wall_s = time.perf_counter() - t0
@@ -495,17 +495,17 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
     return summary
 
 
-def _up_to_date(out_path, out, fp, plan) -> bool:
-    """True when a finished multipart stack of this very run is already in place."""
+def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
+    """True when a finished multipart stack of this very run is already in place, with every
+    other output the run writes (``targets``, :func:`output_targets`): each NetCDF / Zarr
+    store, GeoTIFF and preview PNG.  A folder alone is not enough (the run's safety check
+    creates the output folders before this is asked)."""
     from .io.exr import part_name_for_time, read_exr_headers
     from .io.exr_header import incomplete
 
     if out.layout != "multipart" or not out_path.is_file():
         return False
-    side = [p for p in (out.netcdf, out.zarr, out.geotiff) if p]
-    if out.previews.enabled:
-        side.append(out_path.with_name(out_path.stem + "_previews"))
-    if not all(pathlib.Path(p).exists() for p in side):
+    if not all(t.path.exists() for t in targets if t.kind != "folder"):
         return False
     try:
         headers = read_exr_headers(out_path)

@@ -134,3 +134,28 @@ def test_a_tile_cut_short_is_not_finished_and_is_written_again(tmp_path):
     a, b = open_mosaic(run / "out" / "stack_tiles"), open_mosaic(ref / "out" / "stack_tiles")
     for k in b.data_vars:
         np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
+
+
+@pytest.mark.parametrize("side", ["netcdf", "geotiff", "previews"])
+def test_a_finished_run_missing_a_side_output_makes_it_again(tmp_path, side):
+    """A finished stack is "up to date" only with every output the config asks for: a deleted
+    NetCDF, GeoTIFF folder or previews folder is made again on the rerun, from the same pixels."""
+    import shutil
+
+    from badfiles import make_dem, write_cfg
+    from geoillum.config import load_config
+
+    make_dem(tmp_path / "dem.tif", n=12)
+    extra = {"netcdf": "netcdf: out/stack.nc", "geotiff": "geotiff: true",
+             "previews": "previews: {times: [2026-06-21T10:00:00Z]}"}[side]
+    cfg = write_cfg(tmp_path, output=f"path: out/stack.exr\n{extra}", times="[2026-06-21T10:00:00Z]")
+    first = job.run_job(load_config(cfg), progress=False)
+    assert first.computed
+    made = {"netcdf": tmp_path / "out" / "stack.nc", "geotiff": tmp_path / "out" / "stack_geotiff",
+            "previews": tmp_path / "out" / "stack_previews"}[side]
+    assert made.exists(), sorted(p.name for p in (tmp_path / "out").iterdir())
+    again = job.run_job(load_config(cfg), progress=False)
+    assert again.up_to_date  # everything in place: nothing to do
+    shutil.rmtree(made) if made.is_dir() else made.unlink()
+    third = job.run_job(load_config(cfg), progress=False)
+    assert not third.up_to_date and made.exists()
