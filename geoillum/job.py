@@ -537,8 +537,8 @@ def _albedo(scene: Scene, dem):
 
 
 def _layers(out, plan: RunPlan):
-    chosen = list(out.layers) if out.layers else [c for c in plan.channels]
-    return [c for c in chosen if c in plan.channels or c == "sky_view"]
+    """The layers written: the config's (resolved, never empty) that the plan's channels hold."""
+    return [c for c in out.layers if c in plan.channels or c == "sky_view"]
 
 
 def _complete(channels, plan, tp, skipped, shape, layers):

@@ -262,3 +262,22 @@ def test_config_errors_read_like_the_issue(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "scene.atmosphere.visibility_km (line 5): must be > 0, got -5" in err
     assert "scene.moon.parralax (line 6): unknown key" in err and "parallax" in err.split("parralax", 1)[1]
+
+
+def test_only_the_chosen_layers_and_the_total_are_written_and_the_summary_still_sees_the_total(tmp_path):
+    """``output.layers`` picks the light channels written; ``total.lux`` is always written (the
+    summary, the previews and ``open_stack`` read it) and the summary is computed from it."""
+    import geoillum
+    from badfiles import make_dem, write_cfg
+
+    make_dem(tmp_path / "dem.tif", n=12)
+    cfg = write_cfg(tmp_path, output="path: out/stack.exr\nlayers: [sun.lux]\nsummary: {thresholds_lux: [1.0]}",
+                    scene="{preset: planning}", times="[2026-06-21T10:00:00Z, 2026-06-21T22:30:00Z]")
+    job.run_job(load_config(cfg), progress=False)
+    ds = geoillum.open_stack(tmp_path / "out" / "stack.exr")
+    per_time = {k for k, v in ds.data_vars.items() if "time" in v.dims}
+    assert per_time == {"sun.lux", "total.lux"}
+    total = ds["total.lux"].values
+    night = (total < 1.0).astype(np.float64)  # day at 10:00Z, night at 22:30Z: 6.25 h each side
+    np.testing.assert_allclose(ds["summary.hours_below_1lux"].values, 6.25 * night.sum(axis=0), atol=1e-5)
+    assert np.all(total[0] > 1000.0) and np.all(total[1] < 1.0)

@@ -60,10 +60,12 @@ def _separation_deg(alt1, az1, alt2, az2):
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def run(de421, tmp_path_factory):
     """A run at three uneven instants of 2026-06-21 picked from DE421: the Sun up and the Moon
-    down, both up, and night (each source > 10° from the horizon)."""
+    down, both up, and night (each source > 10° from the horizon).  Function-scoped, and all
+    checks in one test: mutmut maps code to the tests that ran it, and a module-scoped
+    fixture's work would be credited to the first test only."""
     _, ts = de421
     hours = np.arange(0, 24)
     t = ts.utc(2026, 6, 21, hours)
@@ -89,7 +91,7 @@ def run(de421, tmp_path_factory):
     return {"times": times, "hours": [int(hours[i]) for i in picks], "headers": headers, "ds": ds}
 
 
-def test_each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421):
+def _each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421):
     _, ts = de421
     assert [h["geoillum:time"] for h in run["headers"]] == run["times"]
     for h, hour in zip(run["headers"], run["hours"]):
@@ -106,7 +108,7 @@ def test_each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421):
         assert abs(h["geoillum:moon_phase_angle_deg"] - phase) <= PHASE_DEG, (phase, where)
 
 
-def test_the_time_coordinates_of_the_stack_are_the_headers(run):
+def _the_time_coordinates_of_the_stack_are_the_headers(run):
     ds = run["ds"]
     for k, h in enumerate(run["headers"]):
         for name in ("julian_date", "sun_altitude_deg", "sun_azimuth_deg", "moon_altitude_deg", "moon_azimuth_deg",
@@ -114,7 +116,7 @@ def test_the_time_coordinates_of_the_stack_are_the_headers(run):
             assert float(ds[name].values[k]) == float(np.ravel(h[f"geoillum:{name}"])[0]), (name, k)
 
 
-def test_the_stages_a_part_lists_are_those_that_lit_it(run):
+def _the_stages_a_part_lists_are_those_that_lit_it(run):
     ds = run["ds"]
     for k, h in enumerate(run["headers"]):
         ran = set(h["geoillum:sources"].split(","))
@@ -132,7 +134,7 @@ def test_the_stages_a_part_lists_are_those_that_lit_it(run):
         assert ("sun.sky" in ran) == (h["geoillum:sun_altitude_deg"] > -18.0 - 1.0) or "sun.sky" in skipped, h
 
 
-def test_summary_hours_are_the_midpoint_rule_over_uneven_steps(run):
+def _summary_hours_are_the_midpoint_rule_over_uneven_steps(run):
     ds = run["ds"]
     t = np.array(run["hours"], dtype=np.float64)
     edges = np.concatenate([[t[0]], 0.5 * (t[1:] + t[:-1]), [t[-1]]])
@@ -145,3 +147,20 @@ def test_summary_hours_are_the_midpoint_rule_over_uneven_steps(run):
     # every cell is below 1e9 lx throughout: the whole span, first to last instant
     assert np.all(ds["summary.hours_below_1e+09lux"].values == np.float32(t[-1] - t[0]))
     assert expect_below.max() > 0 and expect_below.min() < t[-1] - t[0]  # both outcomes occur
+
+
+def test_a_run_says_when_and_where_each_part_is_what_lit_it_and_how_long_it_lasted(run, de421):
+    _each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421)
+    _the_time_coordinates_of_the_stack_are_the_headers(run)
+    _the_stages_a_part_lists_are_those_that_lit_it(run)
+    _summary_hours_are_the_midpoint_rule_over_uneven_steps(run)
+
+
+def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
+    """job.durations_h: the midpoint rule [h]; a single instant stands for no time."""
+    from geoillum.job import durations_h
+
+    assert durations_h(np.array([2461000.25])).tolist() == [0.0]
+    np.testing.assert_allclose(durations_h(np.array([0.0, 1.0 / 24.0])), [0.5, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(durations_h(np.array([0.0, 1.0, 3.0]) / 24.0), [0.5, 1.5, 1.0], rtol=1e-12)
+    assert durations_h(np.array([])).size == 0
