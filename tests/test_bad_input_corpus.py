@@ -365,6 +365,12 @@ def test_the_corpus_has_at_least_100_cases():
 
 # ----------------------------------------------------------------------------- signals
 SIGNALS = [(signal.SIGTERM, 143), (signal.SIGINT, 130)]
+#: ``python -c`` this, then a program and its arguments: runs it with SIGINT, SIGTERM and SIGHUP
+#: at their defaults whatever this process inherited
+DEFAULT_SIGNALS_THEN_EXEC = ("import os, signal, sys\n"
+                             "for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):\n"
+                             "    signal.signal(s, signal.SIG_DFL)\n"
+                             "os.execv(sys.argv[1], sys.argv[1:])")
 
 
 @pytest.mark.parametrize("sig, code", SIGNALS, ids=["SIGTERM", "SIGINT"])
@@ -374,8 +380,10 @@ def test_a_signal_mid_run_keeps_every_file_and_leaves_no_temp(tmp_path, sig, cod
     c = write_cfg(tmp_path, output="path: out/stack.exr", times=times)
     before = digests(tmp_path)
     exe = pathlib.Path(sys.executable).with_name("geoillum")
-    proc = subprocess.Popen([str(exe), "run", str(c), "--no-progress"], cwd=tmp_path, stderr=subprocess.PIPE,
-                            text=True)
+    # as from a terminal: SIGINT at its default (a background job of a script inherits it
+    # ignored, and Python then leaves it ignored); set before exec, which keeps a default
+    proc = subprocess.Popen([sys.executable, "-c", DEFAULT_SIGNALS_THEN_EXEC, str(exe), "run", str(c), "--no-progress"],
+                            cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 300
         while not list(tmp_path.glob("out/.stack.exr.*.parts/*_2026*.exr")):  # a timestep part is on disk

@@ -62,6 +62,20 @@ def _assert_same_pixels(a: dict, b: dict):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
+@pytest.fixture
+def terminal_signals():
+    """SIGINT, SIGTERM and SIGHUP at a terminal's dispositions for the test, restored after: a
+    test process started in the background by a script inherits SIGINT ignored (and Python
+    then leaves it so), and geoillum keeps an inherited ignore (see the nohup test)."""
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    for s, h in saved.items():
+        if h == signal.SIG_IGN:
+            signal.signal(s, signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL)
+    yield
+    for s, h in saved.items():
+        signal.signal(s, h)
+
+
 def _stop_when(proc, ready, sig, *, group=False):
     """Poll until ``ready()`` (or fail if the run ends first), then send ``sig``; return (rc, stderr)."""
     t0 = time.monotonic()
@@ -108,7 +122,7 @@ def test_sigterm_mid_write_exits_143_leaves_no_temp_and_the_rerun_resumes_bit_id
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129), (signal.SIGINT, 130)],
                          ids=["SIGTERM", "SIGHUP", "SIGINT"])
 def test_a_signal_in_process_unwinds_like_ctrl_c_and_main_restores_the_handlers(tmp_path, monkeypatch, capsys,
-                                                                                sig, code):
+                                                                                terminal_signals, sig, code):
     cfg = _config(tmp_path, times=FEW)
     real, calls = engine.light_timestep, {"n": 0}
 
@@ -174,3 +188,20 @@ def test_sigterm_to_a_distributed_run_and_its_workers_leaves_no_temp_and_the_til
     assert {n: (tiles / n).stat().st_mtime_ns for n in finished} == finished  # not rewritten
     a, b = open_mosaic(tiles), open_mosaic(ref / "out" / "stack_tiles")
     _assert_same_pixels({k: a[k].values for k in a.data_vars}, {k: b[k].values for k in b.data_vars})
+
+
+def test_a_signal_ignored_by_whoever_started_the_run_stays_ignored(tmp_path):
+    """``nohup geoillum run …``: SIGHUP (the terminal closing) was ignored when the run started,
+    so it does not stop the run, which finishes and exits 0; SIGTERM still stops it (143)."""
+    cfg = _config(tmp_path)
+    start = ("import os, signal, sys\n"
+             "signal.signal(signal.SIGHUP, signal.SIG_IGN)\n"  # what nohup does
+             "signal.signal(signal.SIGTERM, signal.SIG_DFL)\n"
+             "os.execv(sys.argv[1], sys.argv[1:])")
+    proc = subprocess.Popen([sys.executable, "-c", start, str(GEOILLUM), "run", str(cfg), "--no-progress"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = tmp_path / "out"
+    rc, err = _stop_when(proc, lambda: out.is_dir() and any(out.glob(".stack.exr.*.parts/stack_*Z.exr")),
+                         signal.SIGHUP)
+    assert rc == 0, err
+    assert (out / "stack.exr").is_file() and "interrupted" not in err

@@ -8,6 +8,10 @@ paths run as for Ctrl-C (:func:`geoillum.io.atomic.atomic_path` removes its temp
 GIS exports remove theirs, a local dask cluster is closed) and the CLI exits with
 ``128 + signal number`` (143 for SIGTERM, 129 for SIGHUP; Ctrl-C stays 130).
 
+A signal the process inherited as ignored stays ignored, as Python leaves an ignored SIGINT
+alone: ``nohup geoillum run …`` keeps running when its terminal closes (SIGHUP), and a job
+started in the background by a script (``&``: SIGINT ignored) is not stopped by Ctrl-C.
+
 A repeat of a signal within :data:`GRACE_S` seconds is ignored, so that it cannot cut that
 cleanup short (it takes well under a second); a later one raises again, and SIGKILL still
 stops the process at once.
@@ -67,6 +71,8 @@ def terminate_as_interrupt() -> Iterator[None]:
     previous = {}
     try:
         for s in SIGNALS:
+            if signal.getsignal(s) == signal.SIG_IGN:  # ignored by who started us (``nohup``): keep it so
+                continue
             previous[s] = signal.signal(s, handler)
         yield
     finally:
