@@ -181,6 +181,30 @@ def test_a_changed_input_raster_changes_the_fingerprint(tmp_path):
         fp0 = fp1
 
 
+@pytest.mark.parametrize("what", ["HORIZON_BLOCK_CELLS", "HORIZON_BLOCK_HALOS", "HORIZON_BLOCK_ROUND",
+                                  "HORIZON_HALO_MARGIN_CELLS", "shape", "version", "config file"])
+def test_what_decides_an_output_byte_outside_the_config_changes_the_fingerprint(tmp_path, monkeypatch, what):
+    """Besides the config: the horizon block lattice (the blocks a tiled run's horizons are
+    computed in, which set their float32 rounding), the DEM's shape, geoillum's version and
+    which config file the run belongs to (every part records it)."""
+    from geoillum import tiling
+
+    make_dem(tmp_path / "dem.tif")
+    cfg = load_config(write_cfg(tmp_path))
+    dem = types.SimpleNamespace(shape=(24, 24))
+    fp0 = job.fingerprint(cfg, cfg.scene, dem)
+    assert job.fingerprint(load_config(write_cfg(tmp_path)), cfg.scene, dem) == fp0  # the same run: the same
+    if what == "shape":
+        dem = types.SimpleNamespace(shape=(24, 25))
+    elif what == "version":
+        monkeypatch.setattr(job, "__version__", job.__version__ + ".post1")
+    elif what == "config file":
+        cfg = load_config(write_cfg(tmp_path, name="copy.yaml"))  # the same text, another file
+    else:
+        monkeypatch.setattr(tiling, what, getattr(tiling, what) + 1)
+    assert job.fingerprint(cfg, cfg.scene, dem) != fp0
+
+
 def _sha(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
