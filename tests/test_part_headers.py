@@ -164,3 +164,29 @@ def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
     np.testing.assert_allclose(durations_h(np.array([0.0, 1.0 / 24.0])), [0.5, 0.5], rtol=1e-12)
     np.testing.assert_allclose(durations_h(np.array([0.0, 1.0, 3.0]) / 24.0), [0.5, 1.5, 1.0], rtol=1e-12)
     assert durations_h(np.array([])).size == 0
+
+
+def test_a_night_of_run_spans_sunset_to_sunrise_at_the_tile(de421, tmp_path):
+    """``times: {night_of: DATE}`` in a run: the first instant is sunset at the tile (Skyfield's
+    almanac on DE421, the USNO −0.833° convention), then every step, and the last is the next
+sunrise, on
+    a tile at 100°E, where a sunset for another longitude would be hours off."""
+    from geoillum import job
+
+    eph, ts = de421
+    make_dem(tmp_path / "dem.tif", n=N, lat0=46.5, lon0=100.0)
+    cfg = write_cfg(tmp_path, times="{night_of: 2026-06-21, step: 1h, timezone: '+07:00'}")
+    job.run_job(load_config(cfg), progress=False)
+    from geoillum.io.exr import read_exr_headers
+
+    jd = [float(np.ravel(h["geoillum:julian_date"])[0]) for h in read_exr_headers(tmp_path / "out" / "stack.exr")
+          if "geoillum:time" in h]
+    site = skyfield_api.wgs84.latlon(46.5 - (N // 2 + 0.5) * CELL_DEG, 100.0 + (N // 2 + 0.5) * CELL_DEG)
+    t, up = almanac.find_discrete(ts.utc(2026, 6, 21, 5), ts.utc(2026, 6, 22, 5), almanac.sunrise_sunset(eph, site))
+    sunset = float(t.ut1[list(up).index(False)])
+    sunrise = float(t.ut1[list(up).index(True, list(up).index(False))])
+    minute = 1.0 / 1440.0
+    assert abs(jd[0] - sunset) <= minute, (jd[0], sunset)
+    assert abs(jd[-1] - sunrise) <= minute, (jd[-1], sunrise)  # the night's last instant is sunrise
+    np.testing.assert_allclose(np.diff(jd)[:-1], 1.0 / 24.0, atol=1e-9)  # hourly from sunset
+    assert 0.0 < jd[-1] - jd[-2] <= 1.0 / 24.0
