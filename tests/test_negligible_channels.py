@@ -47,3 +47,30 @@ def test_a_negligible_source_is_nan_and_computing_it_changes_no_total(tmp_path):
     assert np.isfinite(a["stars.lux"].sel(time=night).values[valid]).all()  # computed at night
     # a source below the horizon is exactly 0, not NaN
     assert (noon_a["moon.lux"].values[valid] == 0).all() or "moon" not in json.loads(head[NOON]["geoillum:skipped"])
+
+
+def test_sky_light_skipped_as_negligible_is_nan_and_changes_no_total_by_more_than_2_ulps(tmp_path):
+    """Midnight near new Moon in December (46.5°N 8°E: the Sun ~67° down, the Moon far below),
+    twilight by Circular 171 (never exactly 0) over the airglow background: both sky terms are
+    below half an ulp of the night background, so ``sky.lux`` is NaN ("not computed"), and
+    computing them anyway moves no ``total.lux`` by more than the plan's stated 2 ulps."""
+    from badfiles import make_dem, write_cfg
+
+    make_dem(tmp_path / "dem.tif", n=12)
+    runs = {}
+    for skip in (True, False):
+        cfg = write_cfg(tmp_path, name=f"{skip}.yaml", output=f"path: {skip}/stack.exr",
+                        times="[2026-12-08T23:30:00Z]",
+                        scene="{preset: planning, twilight: {model: circular171}, skip_negligible: %s}"
+                              % str(skip).lower())
+        c = load_config(cfg)
+        run_job(c, progress=False)
+        runs[skip] = c.output.path
+    head = [h for h in read_exr_headers(runs[True]) if "geoillum:time" in h][0]
+    skipped = json.loads(head["geoillum:skipped"])
+    assert skipped["sun.sky"].startswith("negligible") and skipped["moon.sky"].startswith("negligible"), skipped
+    a, b = geoillum.open_stack(runs[True]), geoillum.open_stack(runs[False])
+    assert np.isnan(a["sky.lux"].values).all()
+    assert np.all(b["sky.lux"].values > 0)  # computed anyway: tiny, not 0
+    ta, tb = a["total.lux"].values, b["total.lux"].values
+    assert np.all(np.abs(ta.astype(np.float64) - tb) <= 2 * np.spacing(ta))
