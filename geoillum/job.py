@@ -129,13 +129,20 @@ def prepare_terrain(dem, scene: Scene, stages: Stages, *, geometry=None, k_norm=
 
 
 def _row_dx(dx, ny):
-    """Per-row east-west spacing for the shadow kernels (mean over a row on projected grids) [m]."""
+    """Per-row east-west spacing for the shadow kernels (mean over a row on projected grids) [m].
+
+    A geographic row whose cell centres lie on a pole has no east-west spacing (its cells are
+    one point); the kernels need one, so it gets the mean width of such a cell over its
+    half-cell cap, a quarter of the next row's spacing (R·Δλ·Δφ/4 against R·Δλ·Δφ).
+    """
     dx = np.asarray(dx, dtype=np.float64)
     if dx.ndim == 0:
         return float(dx)
-    if dx.ndim == 1:
-        return dx
-    return dx.mean(axis=1)
+    rows = dx if dx.ndim == 1 else dx.mean(axis=1)
+    pole = ~(rows > 0.0)
+    if pole.any() and (~pole).any():
+        rows = np.where(pole, 0.25 * float(np.min(rows[~pole])), rows)
+    return rows
 
 
 def coarse_grid(geom, ny, nx, n=9):

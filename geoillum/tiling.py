@@ -108,8 +108,14 @@ def chunk_grid(shape, size: int, halo: int) -> list[Chunk]:
 
 
 def horizon_halo_cells(max_distance_m: float, *, dx_rows_m, dy_m: float) -> int:
-    """Halo of the horizon kernel: ``D`` over the smallest spacing, plus the sampling margin [cells]."""
-    step = min(float(np.min(np.asarray(dx_rows_m, dtype=np.float64))), float(dy_m))
+    """Halo of the horizon kernel: ``D`` over the smallest spacing, plus the sampling margin [cells].
+
+    A row on a pole (a geographic cell centre at ±90°) has no east-west spacing: its cells are
+    one point, so it sets no step (the next smallest, the rows beside it, does).
+    """
+    dx = np.asarray(dx_rows_m, dtype=np.float64)
+    dx = dx[dx > 0.0]
+    step = min(float(np.min(dx)) if dx.size else math.inf, float(dy_m))
     return int(math.ceil(float(max_distance_m) / step)) + HORIZON_HALO_MARGIN_CELLS
 
 

@@ -134,6 +134,8 @@ def _elevation(rng, ny, nx, cell_m):
     base = rng.uniform(-430.0, 0.0) if rng.random() < 0.3 else rng.uniform(0.0, 6000.0)
     rough = rng.uniform(0.0, 1.2) * min(cell_m, 2000.0)
     z = base + np.cumsum(rng.normal(0.0, rough, (ny, nx)), axis=int(rng.integers(0, 2)))
+    if rng.random() < 0.2:  # a cliff (~89°): Eq. 14's zenith starlight barely reaches its face
+        z[:, nx // 2:] += 60.0 * cell_m
     return np.clip(z, -430.0, 8800.0)
 
 
@@ -165,6 +167,7 @@ def build_case(kind, place, src, boundary, preset, seed, overrides=None) -> Case
         "delta_t": bool(rng.integers(0, 2)),
         "directions": "per_cell", "skip_negligible": True,
         "terrain.shadows": False, "terrain.sky_view": False,
+        "stars.enabled": bool(rng.random() > 0.15),  # without stars nothing floors the night
     }
     options.update(overrides or {})
     scene = resolve_scene(preset, options)
