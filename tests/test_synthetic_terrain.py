@@ -285,3 +285,26 @@ def test_dted_level1(tmp_path):
     np.testing.assert_allclose(dem["x"].values[[0, -1]], [6.0, 7.0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(dem["y"].values[[0, -1]], [1.0, 0.0], rtol=0, atol=1e-9)
     np.testing.assert_array_equal(dem.values, z.astype(np.float32))
+
+
+def test_shadows_and_sky_view_on_a_dem_whose_first_row_is_on_the_pole(tmp_path):
+    """A geographic DEM with cell centres on 90°N (a row with no east-west spacing): a run with
+    sector shadows and the sky-view factor completes, and every cell, the pole row included,
+    gets a sky-view factor in (0, 1] and a finite total (it failed with a ZeroDivisionError)."""
+    import geoillum
+    from badfiles import write_cfg
+    from geoillum import job
+    from geoillum.config import load_config
+
+    cell = 0.01  # [deg]
+    z = sd.terrain(16, 16, seed=3, base_m=2800.0, relief_m=40.0)
+    sd.geographic_tile(tmp_path / "pole.tif", z, west_deg=0.0, north_deg=90.0 + cell / 2, cell_deg=cell)
+    cfg = write_cfg(tmp_path, dem="pole.tif", times="[2026-06-21T12:00:00Z]",
+                    scene="{preset: planning, terrain: {shadows: true, sky_view: true, max_distance_km: 2}}",
+                    output="path: out/stack.exr\nlayers: [sun.lux, total.lux, sky_view]")
+    job.run_job(load_config(cfg), progress=False)
+    ds = geoillum.open_stack(tmp_path / "out" / "stack.exr")
+    assert float(ds["y"].values[0]) == pytest.approx(90.0)
+    sv = ds["sky_view"].values
+    assert np.all((sv > 0.0) & (sv <= 1.0)), sv[0]
+    assert np.all(np.isfinite(ds["total.lux"].values)) and np.all(ds["sun.lux"].values[0, 0] > 0.0)
