@@ -42,7 +42,7 @@ def client():
 
     cluster = distributed.local_cluster(N_WORKERS)
     c = Client(cluster)
-    c.wait_for_workers(N_WORKERS, timeout=WORKERS_WAIT_S)
+    workers_back(c)
     yield c
     c.close()
     cluster.close()
@@ -54,4 +54,30 @@ def _all_workers_back(request):
     earlier test (its nanny restarts it, warm-up included) is waited for, however long a busy
     machine takes, instead of the test seeing one worker because it came early."""
     if "client" in request.fixturenames:
-        request.getfixturevalue("client").wait_for_workers(N_WORKERS, timeout=WORKERS_WAIT_S)
+        workers_back(request.getfixturevalue("client"))
+
+
+#: how long a nanny gets to restart its worker before the cluster replaces it [s]
+RESTART_WAIT_S = 180.0
+
+
+def workers_back(client, n=N_WORKERS):
+    """Wait for ``n`` workers; a nanny that gave up restarting its worker is replaced.
+
+    A nanny whose worker died restarts it, but if that restart fails (on a busy machine, seen
+    once in several full runs under load) the nanny closes for good and its slot stays empty.
+    After :data:`RESTART_WAIT_S` the closed nannies are dropped from the cluster's spec and the
+    cluster is scaled back to ``n`` (new, warmed-up workers), then waited for as before.
+    """
+    try:
+        client.wait_for_workers(n, timeout=RESTART_WAIT_S)
+        return
+    except TimeoutError:
+        pass
+    cluster = client.cluster
+    closed = [name for name, w in list(cluster.workers.items())
+              if str(getattr(w, "status", "")).rsplit(".", 1)[-1] in ("closed", "failed", "closing")]
+    for name in closed:
+        cluster.worker_spec.pop(name, None)
+    cluster.scale(n)
+    client.wait_for_workers(n, timeout=WORKERS_WAIT_S)
