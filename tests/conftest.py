@@ -66,7 +66,7 @@ def workers_back(client, n=N_WORKERS):
 
     A nanny whose worker died restarts it, but if that restart fails (on a busy machine, seen
     once in several full runs under load) the nanny closes for good and its slot stays empty.
-    After :data:`RESTART_WAIT_S` the closed nannies are dropped from the cluster's spec and the
+    After :data:`RESTART_WAIT_S` the nannies without a registered worker are dropped from the cluster's spec and the
     cluster is scaled back to ``n`` (new, warmed-up workers), then waited for as before.
     """
     try:
@@ -75,9 +75,10 @@ def workers_back(client, n=N_WORKERS):
     except TimeoutError:
         pass
     cluster = client.cluster
-    closed = [name for name, w in list(cluster.workers.items())
-              if str(getattr(w, "status", "")).rsplit(".", 1)[-1] in ("closed", "failed", "closing")]
-    for name in closed:
-        cluster.worker_spec.pop(name, None)
+    registered = set(client.scheduler_info()["workers"])
+    lost = [name for name, w in list(cluster.workers.items())  # closed, or still without a worker
+            if getattr(w, "worker_address", None) not in registered]
+    for name in lost:
+        cluster.worker_spec.pop(name, None)  # the cluster closes what is not in its spec
     cluster.scale(n)
     client.wait_for_workers(n, timeout=WORKERS_WAIT_S)
