@@ -348,7 +348,9 @@ def _margin_deg(eph, source, scene, half_deg, top_elevation_m):
     return margin * (REFRACTION_MAX_SLOPE if scene["refraction"] != "none" else 1.0) + extra
 
 
-def check_case(case: Case, stats=STATS):
+def _planned(case: Case):
+    """The plan of a case, built as a run builds it: (geometry, cell lat/lon, ephemeris, the
+    coarse grid's lat/lon and half-diagonal, the plan)."""
     dem, scene = case.dem, case.scene
     geom = case.geom if case.geom is not None else cell_geometry(dem)
     ny, nx = dem.shape
@@ -358,6 +360,13 @@ def check_case(case: Case, stats=STATS):
     clat, clon, half = coarse_grid(geom, ny, nx)
     plan = make_plan(scene, eph, coarse_lat=clat, coarse_lon=clon, half_diag_deg=half,
                      centre_lat=float(lat2[ny // 2, nx // 2]), centre_lon=float(lon2[ny // 2, nx // 2]))
+    return geom, lat2, lon2, eph, clat, clon, half, plan
+
+
+def check_case(case: Case, stats=STATS):
+    dem, scene = case.dem, case.scene
+    ny, nx = dem.shape
+    geom, lat2, lon2, eph, clat, clon, half, plan = _planned(case)
     # the coarse grid's contract: every cell lies within its half-diagonal of a coarse node
     cells, nodes = _vertical(lat2.ravel(), lon2.ravel()), _vertical(clat.ravel(), clon.ravel())
     chord = np.sqrt(np.min(np.sum((cells[:, None, :] - nodes[None, :, :]) ** 2, axis=2), axis=1))
@@ -497,13 +506,7 @@ def test_the_day_sky_floor_holds_in_every_cell_and_is_used_when_the_sun_is_up(sp
                                         "terrain.shadows": False})
     dem, scene = case.dem, case.scene
     ny, nx = dem.shape
-    geom = case.geom
-    lat2 = np.broadcast_to(geom["lat_deg"].values, (ny, nx))
-    lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
-    eph = compute_ephemeris(case.jd, delta_t=scene["delta_t"])
-    clat, clon, half = coarse_grid(geom, ny, nx)
-    plan = make_plan(scene, eph, coarse_lat=clat, coarse_lon=clon, half_diag_deg=half,
-                     centre_lat=float(lat2[ny // 2, nx // 2]), centre_lon=float(lon2[ny // 2, nx // 2]))
+    geom, lat2, lon2, eph, clat, clon, half, plan = _planned(case)
     terrain = prepare_terrain(dem, scene, Stages(), geometry=geom)
     elev = np.asarray(dem.values, dtype=np.float64)
     for tp in plan.timesteps:
