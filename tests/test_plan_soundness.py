@@ -521,3 +521,34 @@ def test_the_day_sky_floor_holds_in_every_cell_and_is_used_when_the_sun_is_up(sp
         alt = source_direction(e, "sun", lat2, lon2, elev, parallax=False, refraction=scene["refraction"]).altitude_deg
         if not sky_view and float(np.min(alt)) > 2.0 * _margin_deg(e, "sun", scene, half, 0.0):
             assert floor > 0.0, f"the Sun is up by >= {float(np.min(alt)):.3f} deg everywhere but no floor: {where}"
+
+
+@pytest.mark.parametrize("stars_model", ["undeger2009", "airglow"])
+@pytest.mark.parametrize("sky_view", [False, True], ids=["no_sky_view", "sky_view"])
+def test_the_night_floor_holds_on_a_cliff_and_is_used_for_the_airglow(stars_model, sky_view):
+    """What lets the plan drop a faint sky term at night: the starlight every cell gets.
+
+    Eq. 14's starlight comes from the zenith (a cell gets it times cos of its slope), so a
+    cliff gets almost none and there is no floor; the airglow background is diffuse, and
+    without the sky-view factor every plane gets at least half of it.  Checked on a tile with
+    an 89° cliff against the engine's own ``stars.lux`` in every cell, at midnight in winter.
+    """
+    z = np.zeros((12, 12))
+    z[:, 6:] = 600.0  # a 600 m step between 10 m cells: a slope of 89°
+    dem = make_dem(z, west_deg=440_000.0, north_deg=5_100_000.0, dx_deg=10.0, dy_deg=10.0,
+                   crs="EPSG:32632", source="cliff")
+    scene = resolve_scene("planning", {"stars.model": stars_model, "terrain.sky_view": sky_view,
+                                       "terrain.shadows": False, "twilight.enabled": True})
+    case = Case(dem=dem, jd=np.array([float(julian_date(2026, 12, 24, 0, 0))]), scene=scene,
+                label="cliff", geom=None, placed=False)
+    geom, *_, eph, clat, clon, half, plan = _planned(case)
+    tp = plan.timesteps[0]
+    assert "stars" in tp.sources, tp.describe()
+    terrain = prepare_terrain(dem, scene, Stages(), geometry=geom)
+    stars = light_timestep(terrain, scene, eph.at(0), tp, Stages())[0]["stars.lux"]
+    # the cliff is in the tile: it gets far less than the flat ground (diffuse light: about half)
+    assert float(np.nanmax(stars)) > 1.5 * float(np.nanmin(stars)) > 0.0
+    floor = plan_mod._night_floor_lux(scene)
+    assert floor <= float(np.nanmin(stars)), f"night floor {floor!r} lx above a cell's {float(np.nanmin(stars))!r} lx"
+    if stars_model == "airglow" and not sky_view:
+        assert floor > 0.0  # else a faint twilight term is never dropped at night
