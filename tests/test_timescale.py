@@ -201,6 +201,50 @@ def test_delta_t_matches_skyfield_builtin_table():
     assert delta_t_seconds(julian_date(2026, 1, 1)) == pytest.approx(69.0, abs=1.0)  # MODEL-NOTES
 
 
+#: Delta T [s] at the start of a year (decimal year y.0), the table that Espenak & Meeus fitted
+#: their polynomials to: "Five Millennium Canon of Solar Eclipses" (NASA/TP-2006-214141),
+#: section 2.3 / NASA eclipse web site, "Historical values of Delta T"; before 1600 from
+#: Morrison & Stephenson (2004), given to 10 s; 1700-1950 to 1 s; from 1955 to 0.1 s
+ESPENAK_MEEUS_TABLE_S = {
+    -500: 17190, -400: 15530, -300: 14080, -200: 12790, -100: 11640, 0: 10580, 100: 9600, 200: 8640,
+    300: 7680, 400: 6700, 500: 5710, 600: 4740, 700: 3810, 800: 2960, 900: 2200, 1000: 1570, 1100: 1090,
+    1200: 740, 1300: 490, 1400: 320, 1500: 200, 1600: 120, 1700: 9, 1750: 13, 1800: 14, 1850: 7,
+    1900: -3, 1950: 29, 1955: 31.1, 1960: 33.2, 1965: 35.7, 1970: 40.2, 1975: 45.5, 1980: 50.5,
+    1985: 54.3, 1990: 56.9, 1995: 60.8, 2000: 63.8, 2005: 64.7,
+}
+
+
+def _at_decimal_year(y):
+    """The Julian date whose decimal year (2000 + (JD - J2000)/365.25, E&M's y) is exactly y."""
+    return 2451545.0 + (y - 2000.0) * 365.25
+
+
+@pytest.mark.parametrize("year", sorted(ESPENAK_MEEUS_TABLE_S))
+def test_delta_t_reproduces_the_table_its_polynomials_were_fitted_to(year):
+    """Each of E&M's pieces against the published values it was fitted to.  Tolerance: the
+    table's own rounding plus E&M's stated fit error (a few seconds before 1600, where the
+    table is given to 10 s and its uncertainty is minutes; under 0.5 s since)."""
+    want = ESPENAK_MEEUS_TABLE_S[year]
+    tol = max(5.0, 1e-3 * want) if year < 1600 else (0.5 if year <= 1950 else 0.15)
+    assert float(delta_t_seconds(_at_decimal_year(year))) == pytest.approx(want, abs=tol)
+
+
+#: where geoillum's Delta T changes from one polynomial to the next [decimal year]
+DELTA_T_JOINS = (500, 1600, 1700, 1800, 1860, 1900, 1920, 1941, 1961, 1986, 2005, 2015, 2050, 2150)
+
+
+@pytest.mark.parametrize("year", DELTA_T_JOINS)
+def test_delta_t_pieces_meet_at_their_joins(year):
+    """E&M's pieces meet within 0.26 s at every join; the 2015 join between their 2005-2015
+    polynomial and the line fitted to the IERS values (69.0 vs 67.6 s) is the one known step.
+    The value exactly at the join is the next piece's, and just before it the previous one's."""
+    at = float(delta_t_seconds(_at_decimal_year(year)))
+    before = float(delta_t_seconds(_at_decimal_year(year - 1e-7)))
+    after = float(delta_t_seconds(_at_decimal_year(year + 1e-7)))
+    assert abs(after - at) < 1e-3  # the join belongs to the piece after it
+    assert abs(at - before) <= (1.5 if year == 2015 else 0.3)
+
+
 def test_delta_t_is_finite_and_has_no_large_jumps_1600_2500():
     jd = np.linspace(julian_date(1600, 1, 1), julian_date(2500, 1, 1), 200001)  # ~1.6 d apart
     v = delta_t_seconds(jd)
