@@ -256,11 +256,21 @@ def parse_step_seconds(text: str, *, what: str = "step") -> float:
     return value
 
 
+RANGE_SLACK_S = 1e-3  #: an end this close after the last step still counts as on it [s]
+
+
+def jd_range_count(start_jd: float, end_jd: float, step_s: float) -> int:
+    """How many instants :func:`jd_range` gives (counted before allocating them) [-]."""
+    # a float64 JD near 2.46e6 resolves ~40 µs: an end that is a whole number of steps after
+    # the start may come out up to that much short, so the count allows 1 ms
+    return int(np.floor(((end_jd - start_jd) * 86400.0 + RANGE_SLACK_S) / step_s)) + 1
+
+
 def jd_range(start_jd: float, end_jd: float, step_s: float) -> np.ndarray:
     """Julian dates from start to end inclusive, every ``step_s`` seconds [d]."""
     if end_jd < start_jd:
         raise InputError("the end time is before the start time; swap them or fix the range")
-    n = int(np.floor((end_jd - start_jd) * 86400.0 / step_s + 1e-6)) + 1
+    n = jd_range_count(start_jd, end_jd, step_s)
     return start_jd + np.arange(n, dtype=np.float64) * (step_s / 86400.0)
 
 

@@ -134,7 +134,7 @@ PRESENTATION = ("TimestepPlan.describe", "RunPlan.describe", "Stages.table")
 
 
 GROUPS: dict[str, Group] = {
-    "timescale": _g(["geoillum/timescale.py"], T_TIME + ["tests/test_config.py"]),
+    "timescale": _g(["geoillum/timescale.py"], T_TIME + ["tests/test_time_parsing.py", "tests/test_config.py"]),
     "ephemeris": _g(["geoillum/sun.py", "geoillum/moon.py", "geoillum/coordinates.py", "geoillum/ephemeris.py"],
                     T_TIME + ["tests/test_point_hard_cases.py", "tests/test_precision.py",
                               "tests/test_bright_limb.py", "tests/test_apparent_altitude.py"]),

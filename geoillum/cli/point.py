@@ -5,7 +5,6 @@ import argparse
 import csv
 import io
 import json
-import math
 import sys
 import time
 
@@ -142,7 +141,7 @@ def _single_place(args):
 def _times(args) -> np.ndarray:
     """Julian dates of --time, or of --time to --until every --step (counted before allocating)."""
     from ..errors import warn
-    from ..timescale import jd_range, parse_instant, parse_step_seconds
+    from ..timescale import jd_range, jd_range_count, parse_instant, parse_step_seconds
 
     start = parse_instant(args.time, what="--time")
     if not args.until:
@@ -154,7 +153,7 @@ def _times(args) -> np.ndarray:
         raise InputError("--until is before --time; swap them")
     step = "1h" if args.step is None else args.step
     step_s = parse_step_seconds(step, what="--step")
-    n = math.floor((end - start) * 86400.0 / step_s + 1e-6) + 1
+    n = jd_range_count(start, end, step_s)
     if n > MAX_ROWS:
         raise InputError(f"--time {args.time} --until {args.until} --step {step} gives {n:,} rows, more than "
                          f"{MAX_ROWS:,} that point prints (tens of minutes to hours, gigabytes of text); use a larger --step, split the "
