@@ -47,6 +47,7 @@ import argparse
 import dataclasses
 import datetime as _dt
 import difflib
+import io
 import json
 import os
 import pathlib
@@ -57,6 +58,7 @@ import signal
 import subprocess
 import sys
 import time
+import tokenize
 import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -516,7 +518,8 @@ def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_c
         diffs = show_all(work, undetected + slow)
 
         def item(k):
-            return {"name": k, "function": split_name(k)[1], "status": mine[k], "change": change_of(diffs.get(k, ""))}
+            return {"name": k, "function": split_name(k)[1], "status": mine[k], "change": change_of(diffs.get(k, "")),
+                    "wording": wording(diffs.get(k, ""))}
 
         per[path] = {"counts": counts, "survivors": [item(k) for k in undetected],
                      "timeouts": [item(k) for k in slow], "date": date, "run_wall_s": wall,
@@ -590,6 +593,43 @@ def equivalents(section: str) -> dict[str, str]:
     return out
 
 
+def _strings(line: str) -> list[tuple[int, int, str]]:
+    """(start, end, text) of the string literals of one line of code, as Python tokenizes it."""
+    out = []
+    try:
+        for tok in tokenize.generate_tokens(io.StringIO(line.strip() + "\n").readline):
+            if tok.type == tokenize.STRING:
+                out.append((tok.start[1], tok.end[1], tok.string))
+    except (tokenize.TokenError, IndentationError, SyntaxError):
+        pass  # a line cut out of a longer statement: the literals read so far
+    return out
+
+
+def wording(diff: str) -> bool:
+    """Whether a mutant only re-cases or XX-wraps the prose of a message: one string literal of
+    three words or more, changed by mutmut's string mutations, the rest of the line unchanged.
+    Such a mutant changes no result, no exit code and no file, only letters a person reads; a
+    message dropped or replaced (``None``) is not wording, nor is a short literal (a key, a unit)."""
+    minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    if len(minus) != 1 or len(plus) != 1:
+        return False
+    old, new = minus[0].strip(), plus[0].strip()
+    a, b = _strings(old), _strings(new)
+    if len(a) != len(b) or old == new:
+        return False
+    changed = [(x, y) for x, y in zip(a, b) if x[2] != y[2]]
+    if len(changed) != 1:
+        return False
+    (s0, e0, t0), (s1, e1, t1) = changed[0]
+    if old[:s0] != new[:s1] or old[e0:] != new[e1:]:
+        return False  # something outside the literal changed too
+    quote = len(t0) - len(t0.lstrip("rbfuRBFU"))  # the prefix (f, r, ...) and then the quotes
+    body0, body1 = t0[quote + 1:-1], t1[quote + 1:-1]
+    same = body1 in (body0.lower(), body0.upper(), f"XX{body0}XX") and body1 != body0
+    return same and len(body0.split()) >= 3
+
+
 def scores(data: dict, eq: dict[str, str]) -> list[dict]:
     rows = []
     for g in data.get("groups", {}).values():
@@ -597,14 +637,16 @@ def scores(data: dict, eq: dict[str, str]) -> list[dict]:
             c = r["counts"]
             total = sum(v for k, v in c.items() if k != "skipped")
             killed = sum(c.get(k, 0) for k in KILLED)
-            n_eq = sum(1 for s in r["survivors"] if s["name"] in eq)
+            words = [s for s in r["survivors"] if s["name"] not in eq and s.get("wording")]
+            n_eq = sum(1 for s in r["survivors"] if s["name"] in eq) + len(words)
             denom = total - n_eq
             rows.append({"module": path, "group": g["group"], "total": total, "killed": killed,
                          "survived": c.get("survived", 0), "no_tests": c.get("no tests", 0),
                          "timeout": sum(c.get(k, 0) for k in SLOW), "equivalent": n_eq,
                          "other": len(r["survivors"]) - c.get("survived", 0) - c.get("no tests", 0),
                          "score": killed / denom if denom else 1.0, "date": r.get("date", g["date"]),
-                         "survivors": [s for s in r["survivors"] if s["name"] not in eq],
+                         "survivors": [s for s in r["survivors"] if s["name"] not in eq and s not in words],
+                         "wording": words,
                          "timeouts": r.get("timeouts", [])})
     order = [m for g in GROUPS.values() for m in g.modules]
     rows.sort(key=lambda r: order.index(r["module"]) if r["module"] in order else len(order))
@@ -714,6 +756,7 @@ def render(section: str, data: dict) -> str:
                 surv.append(f"- `{s['name'].rsplit('.', 1)[-1]}` {s['function']}{tag}: {s['change']}")
             surv.append("")
     slow = [f"- `{s['name']}` ({s['status']}): {s['change']}" for r in rows for s in r["timeouts"]]
+    words = [f"- `{s['name']}`: {s['change']}" for r in rows for s in r["wording"]]
     return f"""# Mutation testing
 
 Generated by `tools/mutants.py` (`make mutants`; mutmut {data.get('mutmut', '?')}). Each run rewrites
@@ -753,6 +796,15 @@ mutation, `original → mutant`.
 {chr(10).join(surv) if surv else "None."}
 
 {section.rstrip()}
+
+### Message wording (found by the driver, counted as equivalent)
+
+A surviving mutant that only re-cases or wraps in `XX` the prose of a message (a string literal
+of three words or more) changes no result, no exit code and no file: the tests check that a
+message names the key, the file and the value, not its letters. `wording()` in
+`tools/mutants.py` finds these; a message dropped or replaced by `None` is not among them.
+
+{chr(10).join(words) if words else "None."}
 
 ## Timeouts (counted as killed)
 
