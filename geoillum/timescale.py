@@ -231,8 +231,9 @@ def parse_utc_offset_h(text: str) -> float:
 
 
 def _days_in_month(y: int, m: int) -> int:
+    """Days in a month: Gregorian from 1582-10-15, Julian before (so February 1582 is Julian)."""
     if m == 2:
-        if y > 1582 or (y == 1582 and m > 10):
+        if y > 1582:
             leap = (y % 4 == 0 and y % 100 != 0) or y % 400 == 0
         else:
             leap = y % 4 == 0
@@ -305,7 +306,8 @@ def jd_to_datetime64(jd) -> np.ndarray:
 def datetime64_to_jd(t) -> np.ndarray:
     """numpy datetime64 instant(s) (UTC) → Julian date (UT) [d], in float64.
 
-    Works in the input's own unit (datetime64[ms] in 1600 or 2500 does not fit in ns).
+    Works in the input's own unit (datetime64[ms] in 1600 or 2500 does not fit in ns).  NaT
+    (not a time) gives NaN.
     """
     t = np.asarray(t)
     if t.dtype.kind != "M":
@@ -317,7 +319,9 @@ def datetime64_to_jd(t) -> np.ndarray:
     ticks = t.astype("int64")
     per_day = int(np.timedelta64(1, "D") // np.timedelta64(1, unit))
     days, rem = np.divmod(ticks, per_day)
-    return UNIX_EPOCH_JD + days.astype(np.float64) + rem.astype(np.float64) / per_day
+    jd = UNIX_EPOCH_JD + days.astype(np.float64) + rem.astype(np.float64) / per_day
+    jd = np.where(np.isnat(t), np.nan, jd)
+    return jd[()] if jd.ndim == 0 else jd
 
 
 def datetime_to_jd(t: _dt.datetime) -> float:

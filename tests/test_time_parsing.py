@@ -115,6 +115,12 @@ def test_datetime64_of_any_unit_or_a_string(value, want):
     assert datetime64_to_jd(value) == pytest.approx(want, abs=1e-6 * SECOND)
 
 
+def test_not_a_time_is_nan():
+    assert np.isnan(datetime64_to_jd(np.datetime64("NaT")))  # numpy's generic unit
+    got = datetime64_to_jd(np.array(["2000-01-01T12:00", "NaT"], dtype="datetime64[m]"))
+    assert got[0] == 2451545.0 and np.isnan(got[1])
+
+
 def test_datetime_to_jd_reads_aware_datetimes_in_utc_and_naive_ones_as_utc():
     aware = dt.datetime(2026, 12, 24, 23, 0, tzinfo=dt.timezone(dt.timedelta(hours=1)))
     naive = dt.datetime(2026, 12, 24, 22, 0)
