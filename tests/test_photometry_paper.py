@@ -179,3 +179,33 @@ def test_eq10_approximation():
     eq9_at_perihelion = 127500 * 1.01672**2 / (1 - 0.01672**2)
     assert sources.sun_extraterrestrial_lux(2.0, model="eq9") == pytest.approx(eq9_at_perihelion, rel=REL)
     assert 127500 * 1.034 == pytest.approx(131835.0 * LUX, abs=1)
+
+
+def _isotropic_sky_on_a_plane(slope_deg, n=720):
+    """Illuminance on a plane of a given slope under a sky of radiance 1/π [lux per horizontal lux],
+    by quadrature over the sky: ∫ max(n·ω, 0) dΩ over the directions above the horizon."""
+    alt = (np.arange(n) + 0.5) * (0.5 * math.pi / n)
+    az = (np.arange(4 * n) + 0.5) * (2.0 * math.pi / (4 * n))
+    a, z = np.meshgrid(alt, az, indexing="ij")
+    w = np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)])  # east, north, up
+    s = math.radians(slope_deg)
+    normal = np.array([0.0, math.sin(s), math.cos(s)])
+    cos_t = np.maximum(np.tensordot(normal, w, axes=1), 0.0)
+    d_omega = np.cos(a) * (0.5 * math.pi / n) * (2.0 * math.pi / (4 * n))
+    return float(np.sum(cos_t * d_omega) / math.pi)
+
+
+@pytest.mark.parametrize("slope_deg", [0.0, 30.0, 60.0, 89.0])
+def test_diffuse_sky_on_a_tilted_cell_against_a_quadrature_of_the_sky(slope_deg):
+    """An isotropic sky on a tilted plane, without a sky-view factor, against the integral of
+    its radiance over the part of the sky the plane faces; with one, E_h·V; flat: E_h."""
+    up = math.cos(math.radians(slope_deg))
+    want = 1000.0 * _isotropic_sky_on_a_plane(slope_deg)
+    assert surface.diffuse_on_tilt_lux(1000.0, normal_up=up) == pytest.approx(want, rel=2e-4)
+    assert surface.diffuse_on_tilt_lux(1000.0, normal_up=up, sky_view=0.25) == pytest.approx(250.0, rel=1e-12)
+    assert surface.diffuse_on_tilt_lux(1000.0) == 1000.0
+
+
+def test_a_white_lambertian_surface_has_luminance_e_over_pi():
+    """Eq. 21 with K_norm = 1 by default: a perfect diffuse reflector, L = E/π [cd/m²]."""
+    assert surface.luminance_cd_m2(1000.0) == pytest.approx(1000.0 / math.pi, rel=1e-12)
