@@ -174,6 +174,19 @@ def test_gdal_reads_exr_georeferencing(tmp_path, georef, stack_inputs):
     assert pyproj.CRS.from_wkt(info["coordinateSystem"]["wkt"]) == pyproj.CRS.from_wkt(georef.crs_wkt)
 
 
+def test_no_part_carries_the_time_it_was_written(multipart, tmp_path, georef, stack_inputs):
+    """OpenImageIO stamps an EXR with its write time (capDate) unless told not to: then two runs
+    of one config a second apart differ in bytes, and "the rerun is bit-identical" fails by the
+    clock.  Neither the parts nor the stack assembled from them carry one, in either layout."""
+    path, _ = multipart
+    _write_stack(tmp_path / "steps.exr", georef, stack_inputs, layout="per-timestep")
+    files = [path] + sorted(tmp_path.glob("steps*.exr"))
+    assert len(files) > 2
+    for f in files:
+        for part in OpenEXR.File(str(f), header_only=True).parts:
+            assert "capDate" not in part.header and "utcOffset" not in part.header, (f.name, part.name())
+
+
 def test_per_timestep_layout_matches_multipart(tmp_path, georef, stack_inputs, multipart):
     folder = tmp_path / "pt"
     folder.mkdir()

@@ -116,10 +116,15 @@ def _make_spec(name, channels, georef, attributes, pixel_type, compression):
         spec.channelformats = tuple(oiio.TypeDesc(t) for t in types)
     spec.attribute("compression", compression)
     spec.attribute("oiio:subimagename", name)
+    spec.attribute("DateTime", NO_WRITE_TIME)
     attrs = {**(attributes or {}), **_georef_attributes(georef), PART_ATTR: name}
     patches = _set_attributes(spec, attrs)
     return spec, names, patches
 
+
+#: OpenImageIO stamps an EXR with the time it was written (``capDate``) unless DateTime is set;
+#: empty writes none, so that a rerun of the same config writes the same bytes
+NO_WRITE_TIME = ""
 
 HALF_MAX = 65504.0  # largest finite IEEE-754 binary16
 
@@ -301,6 +306,7 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
         spec.attribute("compression", comp)
         name = header[PART_ATTR].value if PART_ATTR in header else header.get("name", _Attr("", pf.stem, 0, 0)).value
         spec.attribute("oiio:subimagename", name)
+        spec.attribute("DateTime", NO_WRITE_TIME)
         patches.append(_set_attributes(spec, _attrs_for_rewrite(header)))
         specs.append(spec)
     names = [s.getattribute("oiio:subimagename") for s in specs]
