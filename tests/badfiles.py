@@ -12,12 +12,13 @@ import numpy as np
 N = 24  # cells a side: small enough that a run takes well under a second after the JIT
 
 
-def make_dem(path: pathlib.Path, *, lat0=46.5, lon0=8.0, n=N, value=None) -> pathlib.Path:
-    """A geographic GeoTIFF DEM (a smooth hill, 3″ cells) written with rasterio."""
+def make_dem(path: pathlib.Path, *, lat0=46.5, lon0=8.0, n=N, value=None, cell_deg=3.0 / 3600.0) -> pathlib.Path:
+    """A geographic GeoTIFF DEM (a smooth hill, 3″ cells unless ``cell_deg``) written with rasterio;
+    (lat0, lon0) is its north-west corner [deg]."""
     import rasterio
     from affine import Affine
 
-    d = 3.0 / 3600.0
+    d = cell_deg
     yy, xx = np.mgrid[0:n, 0:n]
     z = 1500.0 + 300.0 * np.exp(-((xx - n / 2) ** 2 + (yy - n / 2) ** 2) / (n * n / 8.0))
     if value is not None:

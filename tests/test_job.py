@@ -281,3 +281,20 @@ def test_only_the_chosen_layers_and_the_total_are_written_and_the_summary_still_
     night = (total < 1.0).astype(np.float64)  # day at 10:00Z, night at 22:30Z: 6.25 h each side
     np.testing.assert_allclose(ds["summary.hours_below_1lux"].values, 6.25 * night.sum(axis=0), atol=1e-5)
     assert np.all(total[0] > 1000.0) and np.all(total[1] < 1.0)
+
+
+def test_the_sky_view_layer_is_written_beside_the_light_channels(tmp_path):
+    """The sky-view factor is a terrain layer, not a light channel of the plan: asked for, it is
+    written (once, per cell, in (0, 1]) with the chosen light channels and the total."""
+    import geoillum
+    from badfiles import make_dem, write_cfg
+
+    make_dem(tmp_path / "dem.tif", n=12)
+    cfg = write_cfg(tmp_path, output="path: out/stack.exr\nlayers: [sky_view, sun.lux]",
+                    scene="{preset: undeger2009, terrain: {sky_view: true}}", times="[2026-06-21T10:00:00Z]")
+    job.run_job(load_config(cfg), progress=False)
+    ds = geoillum.open_stack(tmp_path / "out" / "stack.exr")
+    assert {k for k, v in ds.data_vars.items() if "time" in v.dims} == {"sun.lux", "total.lux"}
+    assert "sky_view" in ds.data_vars and ds["sky_view"].dims == ("y", "x")
+    v = ds["sky_view"].values
+    assert np.all((v > 0.0) & (v <= 1.0))

@@ -166,27 +166,57 @@ def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
     assert durations_h(np.array([])).size == 0
 
 
-def test_a_night_of_run_spans_sunset_to_sunrise_at_the_tile(de421, tmp_path):
-    """``times: {night_of: DATE}`` in a run: the first instant is sunset at the tile (Skyfield's
-    almanac on DE421, the USNO −0.833° convention), then every step, and the last is the next
-sunrise, on
-    a tile at 100°E, where a sunset for another longitude would be hours off."""
+def _night_of_matches_the_almanac_at(de421, folder, site_lat, site_lon, date, tz):
+    """Run ``times: {night_of: DATE}`` on the DEM in ``folder``; its first instant must be sunset at
+    (site_lat, site_lon) by Skyfield's almanac on DE421 (USNO −0.833°), its last the next sunrise."""
     from geoillum import job
-
-    eph, ts = de421
-    make_dem(tmp_path / "dem.tif", n=N, lat0=46.5, lon0=100.0)
-    cfg = write_cfg(tmp_path, times="{night_of: 2026-06-21, step: 1h, timezone: '+07:00'}")
-    job.run_job(load_config(cfg), progress=False)
     from geoillum.io.exr import read_exr_headers
 
-    jd = [float(np.ravel(h["geoillum:julian_date"])[0]) for h in read_exr_headers(tmp_path / "out" / "stack.exr")
+    eph, ts = de421
+    cfg = write_cfg(folder, times=f"{{night_of: {date}, step: 1h, timezone: '{tz}'}}")
+    job.run_job(load_config(cfg), progress=False)
+    jd = [float(np.ravel(h["geoillum:julian_date"])[0]) for h in read_exr_headers(folder / "out" / "stack.exr")
           if "geoillum:time" in h]
-    site = skyfield_api.wgs84.latlon(46.5 - (N // 2 + 0.5) * CELL_DEG, 100.0 + (N // 2 + 0.5) * CELL_DEG)
-    t, up = almanac.find_discrete(ts.utc(2026, 6, 21, 5), ts.utc(2026, 6, 22, 5), almanac.sunrise_sunset(eph, site))
-    sunset = float(t.ut1[list(up).index(False)])
-    sunrise = float(t.ut1[list(up).index(True, list(up).index(False))])
-    minute = 1.0 / 1440.0
-    assert abs(jd[0] - sunset) <= minute, (jd[0], sunset)
-    assert abs(jd[-1] - sunrise) <= minute, (jd[-1], sunrise)  # the night's last instant is sunrise
+    site = skyfield_api.wgs84.latlon(site_lat, site_lon)
+    y, m, d = (int(v) for v in date.split("-"))
+    t, up = almanac.find_discrete(ts.utc(y, m, d - 1, 12), ts.utc(y, m, d + 1, 12), almanac.sunrise_sunset(eph, site))
+    t0 = jd[0] - 0.5
+    k = min((i for i, u in enumerate(up) if not u), key=lambda i: abs(float(t.ut1[i]) - t0))
+    sunset, sunrise = float(t.ut1[k]), float(t.ut1[list(up).index(True, k)])
+    tol = 6.0 / 86400.0  # 2 s seen: the paper's Sun series (~0.01°) is ~3 s of time here
+    assert abs(jd[0] - sunset) <= tol, ((jd[0] - sunset) * 86400.0, "s")
+    assert abs(jd[-1] - sunrise) <= tol, ((jd[-1] - sunrise) * 86400.0, "s")  # the night's last instant is sunrise
     np.testing.assert_allclose(np.diff(jd)[:-1], 1.0 / 24.0, atol=1e-9)  # hourly from sunset
     assert 0.0 < jd[-1] - jd[-2] <= 1.0 / 24.0
+
+
+def test_a_night_of_run_spans_sunset_to_sunrise_at_the_tile(de421, tmp_path):
+    """``times: {night_of: DATE}`` in a run: the first instant is sunset at the tile's centre
+    (Skyfield's almanac on DE421, the USNO −0.833° convention), then every step, and the last is
+    the next sunrise, on a tile at 100°E, where a sunset for another longitude would be hours
+    off.  The tile is 1.25° a side (25 cells of 0.05°): sunset a third of the way across instead
+    of at the centre would be about 50 s off."""
+    n, cell = 25, 0.05  # odd: the centre cell's centre is the tile's centre
+    make_dem(tmp_path / "dem.tif", n=n, lat0=46.5, lon0=100.0, cell_deg=cell)
+    _night_of_matches_the_almanac_at(de421, tmp_path, 46.5 - n * cell / 2, 100.0 + n * cell / 2,
+                                     "2026-06-21", "+07:00")
+
+
+def test_a_night_of_run_on_a_polar_stereographic_tile_is_timed_at_its_centre(de421, tmp_path):
+    """The same on a projected tile (Antarctic polar stereographic, 62°S on the 45°E diagonal,
+    25 cells of 5 km), where latitude and longitude change along both rows and columns: the
+    centre's latitude from another column, or its longitude from another row, is tens of
+    seconds off in sunset."""
+    import rasterio
+    from affine import Affine
+    from pyproj import Transformer
+
+    n, cell = 25, 5000.0
+    x, y = Transformer.from_crs("EPSG:4326", "EPSG:3031", always_xy=True).transform(45.0, -62.0)
+    z = np.full((n, n), 20.0, dtype=np.float32)
+    with rasterio.open(tmp_path / "dem.tif", "w", driver="GTiff", width=n, height=n, count=1, dtype="float32",
+                       crs="EPSG:3031", transform=Affine(cell, 0.0, x - n * cell / 2, 0.0, -cell, y + n * cell / 2),
+                       nodata=-9999.0) as ds:
+        ds.write(z, 1)
+    lon, lat = Transformer.from_crs("EPSG:3031", "EPSG:4326", always_xy=True).transform(x, y)  # the centre
+    _night_of_matches_the_almanac_at(de421, tmp_path, lat, lon, "2026-06-21", "+03:00")
