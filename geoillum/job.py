@@ -520,7 +520,7 @@ def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
             return False  # cut short (a copy that stopped): recompute and replace it atomically
     except InputError:
         return False  # a foreign or broken file: recompute and replace it atomically
-    names = [h.get("name") or h.get("oiio:subimagename") for h in headers]
+    names = [h.get("name") for h in headers]  # a multi-part EXR names every part (OpenEXR's rule)
     want = ["terrain"] + [part_name_for_time(t.time_utc) for t in plan.timesteps]
     if out.summary.enabled and plan.timesteps:
         want.append("summary")

@@ -233,8 +233,9 @@ def test_lambert_term_matches_gdaldem_hillshade(tmp_path):
     assert np.percentile(err, 99) < 0.01, np.percentile(err, 99)
 
 
-def test_a_finished_run_is_up_to_date_and_overwrite_recomputes(tmp_path):
-    cfg_path = _jacksboro(tmp_path, "[2026-09-22T15:00:00Z]")
+@pytest.mark.parametrize("summary", [False, True], ids=["no_summary", "summary"])
+def test_a_finished_run_is_up_to_date_and_overwrite_recomputes(tmp_path, summary):
+    cfg_path = _jacksboro(tmp_path, "[2026-09-22T15:00:00Z]", extra_output="  summary: true" if summary else "")
     first = job.run_job(load_config(cfg_path), progress=False)
     assert first.computed == ["2026-09-22T15:00:00Z"]
     out = tmp_path / "out" / "stack.exr"
