@@ -203,7 +203,7 @@ def fingerprint(cfg, scene: Scene, dem) -> str:
     settings = cfg.model.model_dump(mode="json", exclude=NOT_FINGERPRINTED) if cfg.model is not None else None
     blob = json.dumps({"config": safety.config_identity(cfg), "settings": settings, "scene": scene.nested(),
                        "horizon_lattice": lattice, "inputs": files, "shape": list(dem.shape),
-                       "version": __version__}, sort_keys=True, default=str)
+                       "version": __version__}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
