@@ -164,6 +164,10 @@ def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
     np.testing.assert_allclose(durations_h(np.array([0.0, 1.0 / 24.0])), [0.5, 0.5], rtol=1e-12)
     np.testing.assert_allclose(durations_h(np.array([0.0, 1.0, 3.0]) / 24.0), [0.5, 1.5, 1.0], rtol=1e-12)
     assert durations_h(np.array([])).size == 0
+    # float32 Julian dates (exact here: 0.25 d apart) are computed in float64: the midpoints
+    # 2461000.125 and .375 do not exist in float32 (its spacing is 0.25 d near 2.46e6)
+    np.testing.assert_array_equal(durations_h(np.array([2461000.0, 2461000.25, 2461000.5], dtype=np.float32)),
+                                  [3.0, 6.0, 3.0])
 
 
 def _night_of_matches_the_almanac_at(de421, folder, site_lat, site_lon, date, tz):
