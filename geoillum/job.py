@@ -200,7 +200,7 @@ def fingerprint(cfg, scene: Scene, dem) -> str:
              for what, p in safety.input_files(cfg) if what != "the config file"]
     lattice = [tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS, tiling.HORIZON_BLOCK_ROUND,
                tiling.HORIZON_HALO_MARGIN_CELLS]
-    settings = cfg.model.model_dump(mode="json", exclude=NOT_FINGERPRINTED) if cfg.model is not None else None
+    settings = cfg.model.model_dump(mode="json", exclude=NOT_FINGERPRINTED)
     blob = json.dumps({"config": safety.config_identity(cfg), "settings": settings, "scene": scene.nested(),
                        "horizon_lattice": lattice, "inputs": files, "shape": list(dem.shape),
                        "version": __version__}, sort_keys=True)

@@ -238,6 +238,9 @@ def test_a_finished_run_is_up_to_date_and_overwrite_recomputes(tmp_path, summary
     cfg_path = _jacksboro(tmp_path, "[2026-09-22T15:00:00Z]", extra_output="  summary: true" if summary else "")
     first = job.run_job(load_config(cfg_path), progress=False)
     assert first.computed == ["2026-09-22T15:00:00Z"]
+    # the stage table a run prints accounts for the ephemeris and the plan, once per run
+    assert first.stages.calls["ephemeris"] == 1 and first.stages.calls["plan"] == 1
+    assert "| ephemeris | 1 |" in first.text() and "| plan | 1 |" in first.text()
     out = tmp_path / "out" / "stack.exr"
     mtime = out.stat().st_mtime_ns
     again = job.run_job(load_config(cfg_path), progress=False)

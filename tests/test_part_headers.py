@@ -149,8 +149,25 @@ def _summary_hours_are_the_midpoint_rule_over_uneven_steps(run):
     assert expect_below.max() > 0 and expect_below.min() < t[-1] - t[0]  # both outcomes occur
 
 
+def _the_headers_agree_with_point_for_the_same_scene(run):
+    """The run's sky at the centre is `geoillum point`'s for the same scene (planning: Delta T,
+    parallax, refraction on), place (the centre cell at 0 m) and instants, to float noise: both
+    front ends wire the scene's options into the ephemeris alike (Delta T moves the Moon by
+    ~0.01°, far inside the DE421 tolerances above)."""
+    from geoillum.point import illuminate_point
+
+    pt = illuminate_point([h["geoillum:time"] for h in run["headers"]], CENTRE[0], CENTRE[1], preset="planning")
+    for k, h in enumerate(run["headers"]):
+        for body in ("sun", "moon"):
+            for what in ("altitude", "azimuth"):
+                got = float(np.ravel(h[f"geoillum:{body}_{what}_deg"])[0])
+                want = float(pt[f"{body}.{what}_deg"].values[k])
+                assert abs(got - want) <= 1e-6, (h["geoillum:time"], body, what, got, want)
+
+
 def test_a_run_says_when_and_where_each_part_is_what_lit_it_and_how_long_it_lasted(run, de421):
     _each_part_says_when_it_is_and_where_the_sun_and_moon_are(run, de421)
+    _the_headers_agree_with_point_for_the_same_scene(run)
     _the_time_coordinates_of_the_stack_are_the_headers(run)
     _the_stages_a_part_lists_are_those_that_lit_it(run)
     _summary_hours_are_the_midpoint_rule_over_uneven_steps(run)
