@@ -146,8 +146,12 @@ def _row_dx(dx, ny):
 
 
 def coarse_grid(geom, ny, nx, n=9):
-    """A ≤ n×n grid of cell centres (edges included) and its half-diagonal [deg of arc]: no cell is
-    farther than that from its nearest node (the plan's bound, :func:`geoillum.plan.tile_altitude_bounds`)."""
+    """A coarse grid of cell centres and its half-diagonal [deg of arc]: no cell is farther than that
+    from its nearest node (the plan's bound, :func:`geoillum.plan.tile_altitude_bounds`).
+
+    The nodes are every ``max(1, (cells − 1) // (n − 1))``-th row and column plus the last
+    (edges included): from ``min(cells, n)`` to ``2n − 2`` a side (every cell while a side has
+    fewer than ``2n − 1`` cells)."""
     ri, ci = _coarse_index(ny, max(1, (ny - 1) // (n - 1))), _coarse_index(nx, max(1, (nx - 1) // (n - 1)))
     lat = np.broadcast_to(geom["lat_deg"].values, (ny, nx))[np.ix_(ri, ci)]
     lon = np.broadcast_to(geom["lon_deg"].values, (ny, nx))[np.ix_(ri, ci)]

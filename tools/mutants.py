@@ -147,7 +147,7 @@ GROUPS: dict[str, Group] = {
     "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_soundness.py", "tests/test_continuity.py",
                                                          "tests/test_apparent_altitude.py"], exclude=PRESENTATION),
     "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py"], exclude=PRESENTATION),
-    "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_accuracy.py"],
+    "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
               {"geoillum/job.py": JOB_FUNCTIONS}),
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
     # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
