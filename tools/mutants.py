@@ -816,6 +816,18 @@ message names the key, the file and the value, not its letters. `wording()` in
 """
 
 
+def write_doc_merged(data: dict, groups: list[str]) -> None:
+    """Write this run's ``groups`` into docs/mutation.md as it is *now*: its hand-written
+    equivalent list and the other groups' results may have changed during a long run (an
+    edit, another run of the driver at the same time)."""
+    section, fresh = read_doc()
+    fresh.setdefault("groups", {}).update({n: data["groups"][n] for n in groups if n in data.get("groups", {})})
+    for k in ("mutmut", "last_run"):
+        if k in data:
+            fresh[k] = data[k]
+    write_doc(section, fresh)
+
+
 def write_doc(section: str, data: dict) -> None:
     DOC.parent.mkdir(exist_ok=True)
     tmp = DOC.with_name(DOC.name + ".tmp")
@@ -957,12 +969,13 @@ def main(argv=None) -> int:
         print(f"[{name}] done in {_hms(res['wall_s'])}", flush=True)
         if not a.no_doc:  # a long run leaves what it has
             data["last_run"] = _last_run(a, time.perf_counter() - t0, chosen, done=False)
-            write_doc(section, data)
+            write_doc_merged(data, list(chosen))
     wall = time.perf_counter() - t0
     data["last_run"] = _last_run(a, wall, chosen, done=True)
     write_diffs()
     if not a.no_doc and len(failed) < len(chosen):
-        write_doc(section, data)
+        write_doc_merged(data, list(chosen))
+    section, data = read_doc() if not a.no_doc else (section, data)
     print_summary(section, data, [n for n in chosen if n not in failed])
     print(f"\nwall time {_hms(wall)}; the survivors' diffs: {DIFFS.relative_to(ROOT)}"
           + ("" if a.no_doc else f"; summary: {DOC.relative_to(ROOT)}"))
