@@ -249,3 +249,15 @@ def test_a_key_outside_the_fingerprint_changes_no_output_byte(tmp_path):
         "  path: out/stack.exr", "  path: out/stack.exr\n  overwrite: true"))
     s = job.run_job(load_config(p), progress=False)  # overwrite: recomputed from scratch
     assert len(s.computed) == 2 and _sha(tmp_path / "out" / "stack.exr") == before
+
+
+def test_a_new_name_or_description_leaves_a_finished_run_up_to_date(tmp_path):
+    """The config file changes (its bytes, size and time) but no key that changes an output byte
+    does: the finished stack is kept as it is, not recomputed."""
+    make_dem(tmp_path / "dem.tif")
+    p = write_cfg(tmp_path)
+    job.run_job(load_config(p), progress=False)
+    before = _sha(tmp_path / "out" / "stack.exr")
+    p.write_text("name: renamed\ndescription: a longer label than before\n" + p.read_text())
+    s = job.run_job(load_config(p), progress=False)
+    assert s.up_to_date and not s.computed and _sha(tmp_path / "out" / "stack.exr") == before
