@@ -311,6 +311,10 @@ def sync_sources(work: pathlib.Path, group: Group) -> None:
     for g in dst.rglob("*.py"):
         if "__pycache__" not in g.parts and not (src / g.relative_to(dst)).exists():
             g.unlink()
+    for m in mutated:  # a mutated file left empty by a run killed while generating: make it again
+        g = dst / m.relative_to(src)
+        if g.exists() and g.stat().st_size == 0 and m.stat().st_size > 0:
+            g.unlink()
 
 
 # ------------------------------------------------------------------------------ running mutmut
