@@ -42,10 +42,12 @@ def julian_date(year, month, day, hour=0, minute=0, second=0):
     y, m, d, hh, mm, ss = np.broadcast_arrays(
         *(np.asarray(v, dtype=np.float64) for v in (year, month, day, hour, minute, second))
     )
-    if np.any((m < 1) | (m > 12) | (m != np.floor(m))):
-        raise InputError(f"month must be an integer in 1..12, got {np.asarray(month)!r}")
-    if np.any((d < 1) | (d >= 32)):
-        raise InputError(f"day must be in 1..31, got {np.asarray(day)!r}")
+    bad = (m < 1) | (m > 12) | (m != np.floor(m))
+    if np.any(bad):
+        raise InputError(f"month must be an integer in 1..12, got {_shown(month, bad)}")
+    bad = (d < 1) | (d >= 32)
+    if np.any(bad):
+        raise InputError(f"day must be in 1..31, got {_shown(day, bad)}")
     ymd = y * 10000 + m * 100 + np.floor(d)
     if np.any((ymd >= 15821005) & (ymd <= 15821014)):
         raise InputError(
@@ -60,6 +62,15 @@ def julian_date(year, month, day, hour=0, minute=0, second=0):
     days = d + hh / 24.0 + mm / 1440.0 + ss / 86400.0  # line 9
     jd = np.floor(365.25 * (yy + 4716.0)) + np.floor(30.6001 * (mo + 1.0)) + days + b - 1524.5
     return jd[()] if jd.ndim == 0 else jd
+
+
+def _shown(value, bad) -> str:
+    """The offending value(s) of an argument, for a message: ``13``, or ``[13, 0]`` (at most 5)."""
+    v = np.broadcast_to(np.asarray(value), np.shape(bad))
+    if v.ndim == 0:
+        return repr(v.item())
+    picked = v[bad].ravel().tolist()
+    return repr(picked[:5]) + (f" and {len(picked) - 5} more" if len(picked) > 5 else "")
 
 
 def calendar_from_jd(jd):

@@ -84,6 +84,11 @@ def test_float32_inputs_are_computed_in_float64():
     for a, b in zip(calendar_from_jd(jd32 + np.float32(0.25)), calendar_from_jd(np.float64(jd32) + 0.25)):
         assert a == b
     assert jd_to_datetime64(np.float32(2451545.25)) == np.datetime64("2000-01-01T18:00:00.000")
+    # float32 Julian dates that float32 arithmetic would get wrong (a day, a year, 1.5 h off)
+    for jd in (4733300.5, 5295981.0):
+        assert [float(v) for v in calendar_from_jd(np.float32(jd))] == [float(v) for v in calendar_from_jd(jd)]
+    assert day_of_year(np.float32(4799017.5)) == day_of_year(4799017.5)
+    assert jd_to_datetime64(np.float32(1000000.3125)) == jd_to_datetime64(1000000.3125)
     hours = julian_date(2026, 12, 24, np.float32(22.0), np.float32(13.0), np.float32(47.25))
     assert hours.dtype == np.float64
     assert hours == julian_date(2026, 12, 24, 22.0, 13.0, 47.25)
@@ -242,3 +247,46 @@ def test_a_bad_step_names_its_key(text, says):
     with pytest.raises(InputError) as err:
         parse_step_seconds(text, what="times.step")
     assert str(err.value).startswith("times.step: ")
+
+
+# ------------------------------------------------------------------------------ more edges
+@pytest.mark.parametrize(("kw", "says"), [(dict(month=13), "month must be an integer in 1..12, got 13"),
+                                          (dict(day=32), "day must be in 1..31, got 32")])
+def test_julian_date_names_the_bad_field_and_its_value(kw, says):
+    with pytest.raises(InputError) as err:
+        julian_date(**(dict(year=2000, month=1, day=1) | kw))
+    assert str(err.value) == says
+    with pytest.raises(InputError) as err:  # in an array: the bad values only
+        julian_date(2000, [1, 13, 0, 12] if "month" in kw else 1, [1, 32, 5, 0] if "day" in kw else 1)
+    assert str(err.value).endswith("got [13, 0]" if "month" in kw else "got [32, 0]")
+
+
+def test_delta_t_returns_a_scalar_for_a_scalar():
+    one = delta_t_seconds(2461000.5)
+    assert isinstance(one, np.float64) and not isinstance(one, np.ndarray)
+    assert delta_t_seconds(np.array([2461000.5, 2461001.5])).shape == (2,)
+
+
+def test_minutes_of_a_utc_offset_stop_at_59():
+    with pytest.raises(InputError, match="is not a UTC offset"):
+        parse_utc_offset_h("+01:60")
+
+
+def test_a_year_past_9999_is_written_signed():
+    """A night that starts on 9999-12-31 ends in the year 10000 (ISO 8601: signed, expanded)."""
+    assert jd_to_iso(julian_date(10000, 1, 1, 6)) == "+10000-01-01T06:00:00Z"
+
+
+def test_an_aware_datetime_is_read_in_utc_whatever_the_local_zone(monkeypatch):
+    import time
+
+    if not hasattr(time, "tzset"):
+        pytest.skip("time.tzset: POSIX only")
+    aware = dt.datetime(2026, 12, 24, 23, 0, tzinfo=dt.timezone(dt.timedelta(hours=1)))
+    monkeypatch.setenv("TZ", "America/New_York")
+    time.tzset()
+    try:
+        assert datetime_to_jd(aware) == parse_instant("2026-12-24T22:00Z")
+    finally:
+        monkeypatch.undo()
+        time.tzset()

@@ -229,6 +229,13 @@ def test_delta_t_reproduces_the_table_its_polynomials_were_fitted_to(year):
     assert float(delta_t_seconds(_at_decimal_year(year))) == pytest.approx(want, abs=tol)
 
 
+@pytest.mark.parametrize("year", [-2000.0, -1000.0, -500.5, 2150.0, 2150.5, 2200.0, 3000.0])
+def test_delta_t_outside_the_polynomials_is_the_long_term_parabola(year):
+    """Before -500 and from 2150 on, E&M give Delta T = -20 + 32 u², u = (y - 1820)/100 [s]."""
+    u = (year - 1820.0) / 100.0
+    assert float(delta_t_seconds(_at_decimal_year(year))) == pytest.approx(-20.0 + 32.0 * u * u, abs=1e-6)
+
+
 #: where geoillum's Delta T changes from one polynomial to the next [decimal year]
 DELTA_T_JOINS = (500, 1600, 1700, 1800, 1860, 1900, 1920, 1941, 1961, 1986, 2005, 2015, 2050, 2150)
 
@@ -243,6 +250,8 @@ def test_delta_t_pieces_meet_at_their_joins(year):
     after = float(delta_t_seconds(_at_decimal_year(year + 1e-7)))
     assert abs(after - at) < 1e-3  # the join belongs to the piece after it
     assert abs(at - before) <= (1.5 if year == 2015 else 0.3)
+    if year == 2015:  # the step is there, not a year later: 69.0 s (E&M) to 67.6 s (IERS line)
+        assert abs(at - before) > 1.0
 
 
 def test_delta_t_is_finite_and_has_no_large_jumps_1600_2500():
