@@ -37,7 +37,7 @@ def julian_date(year, month, day, hour=0, minute=0, second=0):
 
     Returns
     -------
-    numpy.ndarray of float64 (0-d for scalar input) — Julian date [d]
+    numpy.ndarray of float64 (a numpy float64 for scalar input) — Julian date [d]
     """
     y, m, d, hh, mm, ss = np.broadcast_arrays(
         *(np.asarray(v, dtype=np.float64) for v in (year, month, day, hour, minute, second))
@@ -60,8 +60,7 @@ def julian_date(year, month, day, hour=0, minute=0, second=0):
     a = np.floor(yy / 100.0)  # MODEL-NOTES: floor, not integer() of a fraction
     b = np.where(gregorian, 2.0 - a + np.floor(a / 4.0), 0.0)  # line 6 (Meeus), line 8
     days = d + hh / 24.0 + mm / 1440.0 + ss / 86400.0  # line 9
-    jd = np.floor(365.25 * (yy + 4716.0)) + np.floor(30.6001 * (mo + 1.0)) + days + b - 1524.5
-    return jd[()] if jd.ndim == 0 else jd
+    return np.floor(365.25 * (yy + 4716.0)) + np.floor(30.6001 * (mo + 1.0)) + days + b - 1524.5  # a scalar from 0-d
 
 
 def _shown(value, bad) -> str:

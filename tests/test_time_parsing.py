@@ -120,6 +120,11 @@ def test_datetime64_of_any_unit_or_a_string(value, want):
     assert datetime64_to_jd(value) == pytest.approx(want, abs=1e-6 * SECOND)
 
 
+def test_datetime64_to_jd_returns_a_scalar_for_a_scalar():
+    one = datetime64_to_jd(np.datetime64("2000-01-01T12:00"))
+    assert isinstance(one, np.float64) and not isinstance(one, np.ndarray) and one == 2451545.0
+
+
 def test_not_a_time_is_nan():
     assert np.isnan(datetime64_to_jd(np.datetime64("NaT")))  # numpy's generic unit
     got = datetime64_to_jd(np.array(["2000-01-01T12:00", "NaT"], dtype="datetime64[m]"))
@@ -259,6 +264,10 @@ def test_julian_date_names_the_bad_field_and_its_value(kw, says):
     with pytest.raises(InputError) as err:  # in an array: the bad values only
         julian_date(2000, [1, 13, 0, 12] if "month" in kw else 1, [1, 32, 5, 0] if "day" in kw else 1)
     assert str(err.value).endswith("got [13, 0]" if "month" in kw else "got [32, 0]")
+    with pytest.raises(InputError) as err:  # many: the first five and how many more
+        julian_date(2000, np.arange(13, 20) if "month" in kw else 1, np.arange(32, 39) if "day" in kw else 1)
+    first = "[13, 14, 15, 16, 17]" if "month" in kw else "[32, 33, 34, 35, 36]"
+    assert str(err.value).endswith(f"got {first} and 2 more")
 
 
 def test_delta_t_returns_a_scalar_for_a_scalar():
