@@ -566,6 +566,8 @@ def prune(data: dict) -> dict:
         for path in list(mods):
             if path not in GROUPS[name].modules:
                 del mods[path]
+        if not mods:  # all its modules moved to other groups: nothing of this run is left
+            del groups[name]
     return data
 
 
