@@ -268,6 +268,10 @@ def test_julian_date_names_the_bad_field_and_its_value(kw, says):
         julian_date(2000, np.arange(13, 20) if "month" in kw else 1, np.arange(32, 39) if "day" in kw else 1)
     first = "[13, 14, 15, 16, 17]" if "month" in kw else "[32, 33, 34, 35, 36]"
     assert str(err.value).endswith(f"got {first} and 2 more")
+    for n, tail in ((5, ""), (6, " and 1 more")):  # five are all shown; a sixth is counted
+        with pytest.raises(InputError) as err:
+            julian_date(2000, np.arange(13, 13 + n) if "month" in kw else 1, np.arange(32, 32 + n) if "day" in kw else 1)
+        assert str(err.value).endswith(f"got {first}{tail}")
 
 
 def test_delta_t_returns_a_scalar_for_a_scalar():
