@@ -162,3 +162,27 @@ def test_geographic_crs_coordinates(tmp_path):
         assert back["y"].attrs["standard_name"] == "latitude"
         assert back["spatial_ref"].attrs["grid_mapping_name"] == "latitude_longitude"
         assert pyproj.CRS.from_cf(back["spatial_ref"].attrs) == pyproj.CRS.from_epsg(4326)
+
+
+def test_a_window_of_a_rotated_grid_is_rasterios_translated_transform():
+    """Georef.window against rasterio/affine: ``transform * Affine.translation(col0, row0)``,
+    on a geotransform with every term non-zero (rotation included)."""
+    from affine import Affine
+
+    gt = (345000.0, 30.0, 4.0, 5105000.0, -3.0, -25.0)  # GDAL order: x0, dx, rx, y0, ry, dy
+    g = Georef("EPSG:32632", gt, 40, 30)
+    a = Affine.from_gdal(*gt) * Affine.translation(7, 5)
+    w = g.window(5, 7, 10, 12)
+    assert w.geotransform == pytest.approx(a.to_gdal(), rel=0, abs=1e-9)
+    assert (w.width, w.height) == (12, 10)
+
+
+def test_georef_from_a_dem_whose_transform_is_an_affine():
+    """A DEM's ``transform`` attribute as rasterio's Affine (9 numbers, the last row 0 0 1)."""
+    import xarray as xr
+    from affine import Affine
+
+    t = Affine(30.0, 0.0, 345000.0, 0.0, -25.0, 5105000.0)
+    dem = xr.DataArray(np.zeros((3, 4)), dims=("y", "x"), attrs={"crs_wkt": "EPSG:32632", "transform": t})
+    g = Georef.from_dem(dem)
+    assert g.geotransform == t.to_gdal() and (g.width, g.height) == (4, 3)
