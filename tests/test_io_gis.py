@@ -186,3 +186,24 @@ def test_georef_from_a_dem_whose_transform_is_an_affine():
     dem = xr.DataArray(np.zeros((3, 4)), dims=("y", "x"), attrs={"crs_wkt": "EPSG:32632", "transform": t})
     g = Georef.from_dem(dem)
     assert g.geotransform == t.to_gdal() and (g.width, g.height) == (4, 3)
+
+
+@pytest.mark.parametrize(("gt", "size", "says"), [
+    ((345000.0, 30.0, 0.0, 5105000.0, 0.0), (4, 3), "geotransform must be 6 finite numbers"),
+    ((345000.0, 30.0, 0.0, float("nan"), 0.0, -25.0), (4, 3), "geotransform must be 6 finite numbers"),
+    ((345000.0, float("inf"), 0.0, 5105000.0, 0.0, -25.0), (4, 3), "geotransform must be 6 finite numbers"),
+    ((345000.0, 30.0, 0.0, 5105000.0, 0.0, -25.0), (0, 3), "width and height must be >= 1, got 0 x 3"),
+    ((345000.0, 30.0, 0.0, 5105000.0, 0.0, -25.0), (4, 0), "width and height must be >= 1, got 4 x 0"),
+])
+def test_a_bad_georef_is_refused_with_what_is_wrong(gt, size, says):
+    """One bad number (or one bad side) is enough; the message says which rule and the value."""
+    with pytest.raises(InputError) as err:
+        Georef("EPSG:32632", gt, *size)
+    assert says in str(err.value)
+
+
+def test_a_georef_keeps_floats_and_ints():
+    g = Georef("EPSG:32632", [345000, 30, 0, 5105000, 0, -25], 4.0, 3.0)
+    assert g.geotransform == (345000.0, 30.0, 0.0, 5105000.0, 0.0, -25.0) and isinstance(g.geotransform, tuple)
+    assert all(isinstance(v, float) for v in g.geotransform)
+    assert (g.width, g.height) == (4, 3) and isinstance(g.width, int) and isinstance(g.height, int)
