@@ -1,6 +1,7 @@
 """Shared test fixtures: where the real DEMs live, and named tolerances."""
 from __future__ import annotations
 
+import os
 import pathlib
 
 import pytest
@@ -10,7 +11,30 @@ SHARED = ROOT.parent / "shared"
 SHARED_DEM = SHARED / "dem"
 
 DEG = 1.0  # tolerances are written as `0.02 * DEG`
+
 ARCSEC = 1.0 / 3600.0
+
+
+def pytest_configure(config):
+    """Before xdist starts its workers, fill numba's on-disk kernel cache in two processes.
+
+    On a fresh clone every process that calls a kernel before its cache exists compiles it:
+    both xdist workers, each dask worker and each CLI subprocess of the tests (minutes of CPU
+    each). :func:`geoillum.distributed.warm.compile_kernels` compiles them once, two at a time
+    (about 3 minutes on 2 cores; 5 s when cached). Runs in the xdist controller of a run with
+    ``-n 2`` or more (``make test``), or wherever ``GEOILLUM_PRECOMPILE=1``; never with
+    ``GEOILLUM_PRECOMPILE=0``.
+    """
+    flag = os.environ.get("GEOILLUM_PRECOMPILE", "")
+    workers = getattr(config.option, "numprocesses", None) or 0
+    if hasattr(config, "workerinput") or flag == "0" or not (flag == "1" or (isinstance(workers, int) and workers >= 2)):
+        return
+    from geoillum.distributed.warm import compile_kernels
+
+    seconds = compile_kernels()
+    rep = config.pluginmanager.get_plugin("terminalreporter")
+    if rep is not None:
+        rep.write_line(f"numba kernels compiled or loaded from cache in {seconds:.0f} s (tests/conftest.py)")
 
 
 @pytest.fixture(scope="session")

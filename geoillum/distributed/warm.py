@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import os
 import pathlib
+import subprocess
+import sys
 import tempfile
 import time
 
 import numpy as np
 
-__all__ = ["warm_up", "dask_setup", "set_image_threads"]
+__all__ = ["warm_up", "dask_setup", "set_image_threads", "compile_kernels"]
 
 
 def set_image_threads(threads: int | None = None) -> int:
@@ -81,3 +83,52 @@ def dask_setup(worker) -> None:
         logging.getLogger("distributed.worker").warning("geoillum warm-up failed (%s: %s); the worker "
                                                        "starts cold", type(exc).__name__, exc)
         worker.geoillum_warm_up_s = None
+
+
+def _compile_part(part: int) -> None:
+    """Compile (or load from numba's on-disk cache) one share of the numba kernels.
+
+    Part 0: the horizon sweep (``_sweep_range``, about 60 % of all compile time; finite and
+    unlimited search distance) and then the whole :func:`warm_up` job, whose other kernels part 1
+    has cached by then. Part 1: the normals kernel and the per-timestep shadow and sky-view
+    kernels, the types the job passes them.
+    """
+    if part == 0:
+        from ..terrain.shadows import horizon_angles
+
+        z = np.linspace(0.0, 50.0, 16 * 12, dtype=np.float32).reshape(16, 12)
+        for d in (300.0, None):
+            horizon_angles(z, dx_m=30.0, dy_m=30.0, n_sectors=4, max_distance_m=d)
+        warm_up()
+    else:
+        from ..terrain.normals import normals_array
+        from ..terrain.shadows import shadow_from_horizons, sky_view_factor
+
+        z = np.linspace(0.0, 50.0, 16 * 12, dtype=np.float32).reshape(16, 12)
+        normals_array(z, 30.0, 30.0)
+        hz = np.full((4, 16, 12), -0.1, dtype=np.float32)
+        shadow_from_horizons(hz, azimuth_deg=90.0, altitude_deg=5.0)
+        sky_view_factor(hz)
+
+
+def compile_kernels(timeout_s: float = 3600.0) -> float:
+    """Fill numba's on-disk cache for the kernels a run uses, in two processes at once; seconds.
+
+    A fresh install compiles each kernel in the first process that calls it (several minutes
+    of CPU), and every process started before that cache is written compiles it again: pytest's
+    workers, dask workers, the CLI. This compiles the kernels once, split across two processes
+    so that the longest compile (the horizon sweep) runs beside all the others. With a warm
+    cache it costs two interpreter starts. A part that fails is not an error: the kernels it
+    did not cache are compiled where they are first used, as without this call.
+    """
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", f"from geoillum.distributed.warm import _compile_part; "
+                                                     f"_compile_part({part})"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for part in (0, 1)]
+    for p in procs:
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    return time.perf_counter() - t0

@@ -191,147 +191,160 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
             corr[q, j] = d * d * cv
     nrb = (n0 + COMBINE_ROWS - 1) // COMBINE_ROWS
     for rb in prange(nrb):  # blocks of rows share the work arrays
-        tb = np.empty(n1)
-        ta = np.empty(n1)
-        hrow = np.empty(n1)
-        for i in range(rb * COMBINE_ROWS, min(rb * COMBINE_ROWS + COMBINE_ROWS, n0)):
-            tb[:] = -np.inf
-            dci = c[i + 1] - c[i] if i + 1 < n0 else 0.0
-            zo_row = zc[i]
-            for q in range(ntot):
-                rk = i + q_row[q]
-                fr = q_fr[q]
-                if rk > n0 - 1 or (rk == n0 - 1 and fr > 0.0):
-                    break
-                t = q_t[q]
-                off = t * dci
-                k = int(math.floor(off))
-                fx = off - k
-                r1 = rk + 1 if fr > 0.0 else rk
-                # interior: x0 = j + k in [0, n1 - 2]
-                ja = -k if k < 0 else 0
-                jb = n1 - 1 - k
-                if jb > n1:
-                    jb = n1
-                if q >= nq_min or jb <= ja:
-                    ja = 0
-                    jb = 0
-                m = jb - ja
-                if m > 0:
-                    a0 = zc[rk, ja + k:jb + k]
-                    a1 = zc[rk, ja + k + 1:jb + k + 1]
-                    zo = zo_row[ja:jb]
-                    iq = inv_d[q, ja:jb]  # 1 / distance and curvature drop of sample q [1/m], [m]
-                    cq = corr[q, ja:jb]
-                    tv = tb[ja:jb]
-                    if fr > 0.0:
-                        b0 = zc[r1, ja + k:jb + k]
-                        b1 = zc[r1, ja + k + 1:jb + k + 1]
-                        w0 = 1.0 - fr
-                        for p in range(m):
-                            p0 = np.float64(a0[p])
-                            q0 = np.float64(b0[p])
-                            z = (p0 + fx * (np.float64(a1[p]) - p0)) * w0 + (q0 + fx * (np.float64(b1[p]) - q0)) * fr
-                            tt = (z - np.float64(zo[p]) - cq[p]) * iq[p]
-                            v = tv[p]
-                            tv[p] = tt if tt > v else v
-                    else:
-                        for p in range(m):
-                            p0 = np.float64(a0[p])
-                            z = p0 + fx * (np.float64(a1[p]) - p0)
-                            tt = (z - np.float64(zo[p]) - cq[p]) * iq[p]
-                            v = tv[p]
-                            tv[p] = tt if tt > v else v
-                    # samples touching nodata: redo with the nearest-valid rule
-                    for rr in (rk, r1):
-                        for s in range(span_ptr[rr], span_ptr[rr + 1]):
-                            j_lo = span_a[s] - 1 - k
-                            j_hi = span_b[s] - k
-                            if j_lo < ja:
-                                j_lo = ja
-                            if j_hi > jb:
-                                j_hi = jb
-                            for j in range(j_lo, j_hi):
-                                if not math.isfinite(zo_row[j]):
-                                    continue  # a nodata cell: NaN whatever it sees
-                                tb[j] = _near_max(zc, rk, fr, j + off, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
-                        if r1 == rk:
-                            break
-                # the rest of the row, cell by cell
-                for part in range(2):
-                    if m > 0:
-                        j_lo, j_hi = (0, ja) if part == 0 else (jb, n1)
-                    else:
-                        if part == 1:
-                            break
-                        j_lo, j_hi = 0, n1
-                    for j in range(j_lo, j_hi):
-                        if q >= nq_j[j]:
-                            continue
-                        x = j + off
-                        if x < -1e-9 or x > n1 - 1 + 1e-9:
-                            continue
-                        tb[j] = _near_max(zc, rk, fr, x, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
-            # far field + near field
-            for j in range(n1):
-                ta[j] = _atan(tb[j])
-            ci = c[i]
-            kc = int(math.floor(ci))
-            Fi = F[i]
-            nl = Fi.shape[0]
-            io = np.int64(n0 - 1 - i) if flip else np.int64(i)
-            # interior cells in one branch-free pass: the line just left of (or at) the cell
-            # and the one before it, located exactly as the sweep located them (cells where
-            # rounding moves a line across a cell edge are flagged and redone below)
-            ja = 1 if 1 > kc + lmin + 1 else kc + lmin + 1  # 1 <= la
-            jz = n1 - 1 if n1 - 1 < nl + kc + lmin else nl + kc + lmin  # la < nl
-            # (slices indexed from 0 and bitwise logic: no wraparound or branches, so it vectorises)
-            m = jz - ja
+        _combine_rows(np.int64(rb), F, lmin, zc, c, step_lat, cv, out, flat, flip, span_ptr, span_a, span_b, ntot,
+                      q_t, q_row, q_fr, nq_j, nq_min, inv_d, corr)
+
+
+@njit(cache=True, error_model="numpy")
+def _combine_rows(rb, F, lmin, zc, c, step_lat, cv, out, flat, flip, span_ptr, span_a, span_b, ntot, q_t, q_row, q_fr,
+                  nq_j, nq_min, inv_d, corr):
+    """Rows ``rb * COMBINE_ROWS ...`` of :func:`_combine` (the body of its parallel loop).
+
+    Compiled on its own, so that numba's parallel passes see a one-call loop: their cost grows
+    with the loop body, and the split cuts the first compile without changing a result.
+    """
+    n0, n1 = zc.shape
+    tb = np.empty(n1)
+    ta = np.empty(n1)
+    hrow = np.empty(n1)
+    for i in range(rb * COMBINE_ROWS, min(rb * COMBINE_ROWS + COMBINE_ROWS, n0)):
+        tb[:] = -np.inf
+        dci = c[i + 1] - c[i] if i + 1 < n0 else 0.0
+        zo_row = zc[i]
+        for q in range(ntot):
+            rk = i + q_row[q]
+            fr = q_fr[q]
+            if rk > n0 - 1 or (rk == n0 - 1 and fr > 0.0):
+                break
+            t = q_t[q]
+            off = t * dci
+            k = int(math.floor(off))
+            fx = off - k
+            r1 = rk + 1 if fr > 0.0 else rk
+            # interior: x0 = j + k in [0, n1 - 2]
+            ja = -k if k < 0 else 0
+            jb = n1 - 1 - k
+            if jb > n1:
+                jb = n1
+            if q >= nq_min or jb <= ja:
+                ja = 0
+                jb = 0
+            m = jb - ja
             if m > 0:
-                la0 = ja - kc - lmin
-                Fa = Fi[la0:la0 + m]
-                Fb = Fi[la0 - 1:la0 - 1 + m]
-                tas = ta[ja:jz]
-                tbs = tb[ja:jz]
-                hrs = hrow[ja:jz]
-                for p in range(m):
-                    la = (ja + p) - kc
-                    xa = la + ci
-                    xb = (la - 1) + ci
-                    fj = np.float64(ja + p)
-                    okj = (math.floor(xa) == fj) & (math.floor(xb) == fj - 1.0)
-                    wa = 1.0 - (xa - fj)
-                    wb = xb - (fj - 1.0)
-                    va = np.float64(Fa[p])
-                    vb = np.float64(Fb[p])
-                    ua = (wa > 1e-9) & (va == va)
-                    ub = (wb > 1e-9) & (vb == vb)
-                    wa = wa if ua else 0.0
-                    wb = wb if ub else 0.0
-                    num = wa * (va if ua else 0.0) + wb * (vb if ub else 0.0)
-                    ws = wa + wb
-                    hf = num / (ws if ws > 1e-9 else 1.0)
-                    h = hf if ws > 1e-9 else NEG_HALF_PI
-                    hn = tas[p]
-                    h = hn if (tbs[p] > -np.inf) & (hn > h) else h
-                    hrs[p] = h if okj else np.inf
-            for j in range(n1):
-                zo = zo_row[j]
-                if not math.isfinite(zo):
-                    h = np.nan
-                elif ja <= j < jz and hrow[j] != np.inf:
-                    h = hrow[j]
+                a0 = zc[rk, ja + k:jb + k]
+                a1 = zc[rk, ja + k + 1:jb + k + 1]
+                zo = zo_row[ja:jb]
+                iq = inv_d[q, ja:jb]  # 1 / distance and curvature drop of sample q [1/m], [m]
+                cq = corr[q, ja:jb]
+                tv = tb[ja:jb]
+                if fr > 0.0:
+                    b0 = zc[r1, ja + k:jb + k]
+                    b1 = zc[r1, ja + k + 1:jb + k + 1]
+                    w0 = 1.0 - fr
+                    for p in range(m):
+                        p0 = np.float64(a0[p])
+                        q0 = np.float64(b0[p])
+                        z = (p0 + fx * (np.float64(a1[p]) - p0)) * w0 + (q0 + fx * (np.float64(b1[p]) - q0)) * fr
+                        tt = (z - np.float64(zo[p]) - cq[p]) * iq[p]
+                        v = tv[p]
+                        tv[p] = tt if tt > v else v
                 else:
-                    h = _far_cell(Fi, ci, lmin, n1, j)
-                    tbest = tb[j]
-                    if tbest > -np.inf:
-                        hn = ta[j]
-                        if hn > h:
-                            h = hn
-                if flat:
-                    out[j, io] = h
+                    for p in range(m):
+                        p0 = np.float64(a0[p])
+                        z = p0 + fx * (np.float64(a1[p]) - p0)
+                        tt = (z - np.float64(zo[p]) - cq[p]) * iq[p]
+                        v = tv[p]
+                        tv[p] = tt if tt > v else v
+                # samples touching nodata: redo with the nearest-valid rule
+                for rr in (rk, r1):
+                    for s in range(span_ptr[rr], span_ptr[rr + 1]):
+                        j_lo = span_a[s] - 1 - k
+                        j_hi = span_b[s] - k
+                        if j_lo < ja:
+                            j_lo = ja
+                        if j_hi > jb:
+                            j_hi = jb
+                        for j in range(j_lo, j_hi):
+                            if not math.isfinite(zo_row[j]):
+                                continue  # a nodata cell: NaN whatever it sees
+                            tb[j] = _near_max(zc, rk, fr, j + off, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
+                    if r1 == rk:
+                        break
+            # the rest of the row, cell by cell
+            for part in range(2):
+                if m > 0:
+                    j_lo, j_hi = (0, ja) if part == 0 else (jb, n1)
                 else:
-                    out[io, j] = h
+                    if part == 1:
+                        break
+                    j_lo, j_hi = 0, n1
+                for j in range(j_lo, j_hi):
+                    if q >= nq_j[j]:
+                        continue
+                    x = j + off
+                    if x < -1e-9 or x > n1 - 1 + 1e-9:
+                        continue
+                    tb[j] = _near_max(zc, rk, fr, x, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
+        # far field + near field
+        for j in range(n1):
+            ta[j] = _atan(tb[j])
+        ci = c[i]
+        kc = int(math.floor(ci))
+        Fi = F[i]
+        nl = Fi.shape[0]
+        io = np.int64(n0 - 1 - i) if flip else np.int64(i)
+        # interior cells in one branch-free pass: the line just left of (or at) the cell
+        # and the one before it, located exactly as the sweep located them (cells where
+        # rounding moves a line across a cell edge are flagged and redone below)
+        ja = 1 if 1 > kc + lmin + 1 else kc + lmin + 1  # 1 <= la
+        jz = n1 - 1 if n1 - 1 < nl + kc + lmin else nl + kc + lmin  # la < nl
+        # (slices indexed from 0 and bitwise logic: no wraparound or branches, so it vectorises)
+        m = jz - ja
+        if m > 0:
+            la0 = ja - kc - lmin
+            Fa = Fi[la0:la0 + m]
+            Fb = Fi[la0 - 1:la0 - 1 + m]
+            tas = ta[ja:jz]
+            tbs = tb[ja:jz]
+            hrs = hrow[ja:jz]
+            for p in range(m):
+                la = (ja + p) - kc
+                xa = la + ci
+                xb = (la - 1) + ci
+                fj = np.float64(ja + p)
+                okj = (math.floor(xa) == fj) & (math.floor(xb) == fj - 1.0)
+                wa = 1.0 - (xa - fj)
+                wb = xb - (fj - 1.0)
+                va = np.float64(Fa[p])
+                vb = np.float64(Fb[p])
+                ua = (wa > 1e-9) & (va == va)
+                ub = (wb > 1e-9) & (vb == vb)
+                wa = wa if ua else 0.0
+                wb = wb if ub else 0.0
+                num = wa * (va if ua else 0.0) + wb * (vb if ub else 0.0)
+                ws = wa + wb
+                hf = num / (ws if ws > 1e-9 else 1.0)
+                h = hf if ws > 1e-9 else NEG_HALF_PI
+                hn = tas[p]
+                h = hn if (tbs[p] > -np.inf) & (hn > h) else h
+                hrs[p] = h if okj else np.inf
+        for j in range(n1):
+            zo = zo_row[j]
+            if not math.isfinite(zo):
+                h = np.nan
+            elif ja <= j < jz and hrow[j] != np.inf:
+                h = hrow[j]
+            else:
+                h = _far_cell(Fi, ci, lmin, n1, j)
+                tbest = tb[j]
+                if tbest > -np.inf:
+                    hn = ta[j]
+                    if hn > h:
+                        h = hn
+            if flat:
+                out[j, io] = h
+            else:
+                out[io, j] = h
 
 
 @njit(parallel=True, cache=True)
