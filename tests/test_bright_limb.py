@@ -83,3 +83,40 @@ def test_position_angle_from_the_paper_ephemeris_within_its_direction_accuracy(d
     bad = err > bound
     assert not bad.any(), list(zip(de421["jd"][bad], err[bad], bound[bad]))
     assert np.median(bound) < 0.5 * DEG  # the bound is tight where the limb is well defined
+
+
+# ----------------------------------------------------------------- Eq. 8: left or right
+def test_eq8_bright_limb_is_right_when_the_sun_is_clockwise_of_the_moon_by_less_than_180():
+    """Eq. 8 (the point output's ``moon.bright_limb``) on every pair of azimuths 0, 0.5, …, 359.5°.
+
+    The bright limb faces the Sun: it is on the observer's right exactly when the Sun's azimuth
+    is clockwise of the Moon's by less than a half turn, (A_sun − A_moon) mod 360° ∈ (0°, 180°).
+    Same azimuth ("middle") and exactly opposite ones are "left or middle", as Eq. 8 prints.
+    Covers the wrap through north (A_sun 350°, A_moon 10°: left) and half-degree steps either
+    side of 180° (a bound moved by 1° or made inclusive fails).
+    """
+    from geoillum.moon import bright_limb_side
+
+    a = np.arange(0.0, 360.0, 0.5)
+    a_sun, a_moon = np.meshgrid(a, a, indexing="ij")
+    got = bright_limb_side(a_sun, a_moon)
+    d = np.mod(a_sun - a_moon, 360.0)
+    np.testing.assert_array_equal(got, (d > 0.0) & (d < 180.0))
+    assert got.mean() == pytest.approx(0.5 - 1.0 / 720.0, abs=1e-12)  # half of the pairs, less the d=180 row
+    # named cases: wrap through north, opposite, equal
+    assert bool(bright_limb_side(10.0, 350.0)) and not bool(bright_limb_side(350.0, 10.0))
+    assert not bool(bright_limb_side(10.0, 190.0)) and not bool(bright_limb_side(190.0, 10.0))
+    assert not bool(bright_limb_side(123.0, 123.0))
+
+
+def test_eq8_takes_integer_azimuths_as_degrees():
+    """Whole-degree azimuths (uint16 rasters, int lists) give the same sides as floats: no
+    unsigned wrap-around in A_moon − A_sun."""
+    from geoillum.moon import bright_limb_side
+
+    a_sun = np.array([10, 350, 100, 200, 5], dtype=np.uint16)
+    a_moon = np.array([350, 10, 200, 100, 5], dtype=np.uint16)
+    want = bright_limb_side(a_sun.astype(float), a_moon.astype(float))
+    np.testing.assert_array_equal(want, [True, False, False, True, False])
+    np.testing.assert_array_equal(bright_limb_side(a_sun, a_moon), want)
+    np.testing.assert_array_equal(bright_limb_side(list(a_sun.tolist()), list(a_moon.tolist())), want)
