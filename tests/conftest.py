@@ -31,10 +31,17 @@ def pytest_configure(config):
         return
     from geoillum.distributed.warm import compile_kernels
 
-    seconds = compile_kernels()
-    rep = config.pluginmanager.get_plugin("terminalreporter")
-    if rep is not None:
-        rep.write_line(f"numba kernels compiled or loaded from cache in {seconds:.0f} s (tests/conftest.py)")
+    config.stash[_PRECOMPILE_S] = compile_kernels()
+
+
+_PRECOMPILE_S = pytest.StashKey[float]()
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Say how long the kernel cache took (a fresh clone's first run: minutes; later: seconds)."""
+    if _PRECOMPILE_S in config.stash:
+        terminalreporter.write_line(f"numba kernels compiled or loaded from cache in {config.stash[_PRECOMPILE_S]:.0f} s "
+                                    "before the tests (tests/conftest.py)")
 
 
 @pytest.fixture(scope="session")
