@@ -17,6 +17,7 @@ once per timestep for the whole DEM, so a tiled run decides exactly as a whole-t
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,12 +107,18 @@ def half_ulp32(floor_lux: float) -> float:
     Half the float32 spacing in the binade of the floor, 2^(⌊log2 floor⌋ − 24), is at most half
     an ulp of every float32 ≥ the floor; less 2⁻²⁴ of it so that the term, rounded to float32
     itself, stays below it (a tie would round to even).  ``floor·2⁻²⁴`` is no such bound: in
-    the upper half of a binade it is up to a whole ulp.  0 for a floor ≤ 0.
+    the upper half of a binade it is up to a whole ulp.  Where that bound is below float32's
+    normal range (floors under ~2⁻¹⁰²), the largest float32 subnormal under half the spacing (they
+    are 2⁻¹⁴⁹ apart: a term rounded to float32 could otherwise tie), which is 0 for floors under
+    2⁻¹²⁴.  0 for a floor ≤ 0: nothing is negligible then.
     """
     if not floor_lux > 0.0:
         return 0.0
     _, e = np.frexp(float(floor_lux))  # floor = m·2^e, 0.5 ≤ m < 1
-    return float(max(np.ldexp(1.0 - 2.0 ** -24, int(e) - 25), 2.0 ** -150))  # float32 subnormals: 2⁻¹⁴⁹ apart
+    limit = float(np.ldexp(1.0 - 2.0 ** -24, int(e) - 25))
+    if limit < 2.0 ** -126:
+        limit = math.floor(limit / 2.0 ** -149) * 2.0 ** -149
+    return limit
 
 
 def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag_deg: float,

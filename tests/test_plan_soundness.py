@@ -492,6 +492,65 @@ def test_a_term_below_half_an_ulp_of_the_floor_changes_no_float32_total(log_floo
     assert limit >= 0.25 * floor * 2.0 ** -24  # and no needlessly small bound (within the binade: ≥ ¼)
 
 
+#: floors [lux] across float32's range: normal binades (their start, middle and top) and subnormals
+FLOORS_LUX = [2.0 ** k * m for k in (-125, -60, -24, -1, 0, 1, 20) for m in (1.0, 1.5, 1.999)] + \
+             [1e-40, 1e-44, 2.0 ** -149, 3.0 * 2.0 ** -149, 2.0 ** -127]
+
+
+@pytest.mark.parametrize("floor", FLOORS_LUX)
+def test_half_ulp32_is_the_largest_safe_bound_in_float64_and_in_float32(floor):
+    """The term just below the limit (float64 ``nextafter``) leaves every float32 total at or
+    above the floor unchanged, whether it is added in float64 and rounded or rounded first and
+    added in float32; and the limit is no smaller than it must be: at least half the float32
+    spacing at the floor less 2⁻²³ of it, or, where that is below float32's normal range, the
+    largest subnormal under half the spacing (found by this test: a limit of 2⁻¹⁴⁹·(1 − 2⁻²⁴)
+    rounds to the tie 2⁻¹⁴⁹ in float32).
+    A limit raised by 2⁻²⁴ of itself lets a float32-rounded term tie with half an ulp, and ties
+    round odd totals up; the totals here include odd ones in the floor's own binade."""
+    limit = plan_mod.half_ulp32(floor)
+    f32 = np.float32(floor)
+    f32 = f32 if float(f32) >= floor else np.nextafter(f32, np.float32(np.inf))  # the least float32 >= floor
+    totals = [f32]
+    for _ in range(5):  # the next floats up: odd and even mantissas
+        totals.append(np.nextafter(totals[-1], np.float32(np.inf)))
+    totals += [np.float32(2.0 * float(f32)), np.float32(3.0 * float(f32))]
+    totals = np.array([t for t in totals if np.isfinite(t)], dtype=np.float32)
+    t64 = np.nextafter(limit, 0.0)
+    assert np.array_equal((totals.astype(np.float64) + t64).astype(np.float32), totals), (floor, limit)
+    assert np.array_equal(totals + np.float32(t64), totals), (floor, limit)
+    half_spacing = 0.5 * float(np.spacing(np.float32(2.0 ** (np.frexp(floor)[1] - 1)))) if floor >= 2.0 ** -126 \
+        else 2.0 ** -150
+    assert limit < half_spacing
+    if half_spacing * (1.0 - 2.0 ** -24) >= 2.0 ** -126:  # float32 holds the bound: within 2⁻²³ of half a spacing
+        assert limit >= half_spacing * (1.0 - 2.0 ** -23), (floor, limit, half_spacing)
+    else:  # the largest float32 subnormal below half a spacing (0 when that is 2⁻¹⁴⁹ or less)
+        assert limit == max(half_spacing - 2.0 ** -149, 0.0), (floor, limit, half_spacing)
+
+
+def test_half_ulp32_of_no_floor_is_zero():
+    for floor in (0.0, -1.0, float("nan")):
+        assert plan_mod.half_ulp32(floor) == 0.0
+
+
+def test_no_day_sky_floor_while_the_sun_is_on_the_horizon_somewhere(monkeypatch):
+    """_diffuse_floor_lux: a floor only while the Sun is up over the whole tile; with its lowest
+    altitude at exactly 0° (on the horizon at some cell) there is none, just above there is one."""
+    scene = resolve_scene("planning", {"terrain.sky_view": False})
+    seen = []
+
+    def bounds(lowest):
+        def f(*a, **k):
+            seen.append(lowest)
+            return 30.0, lowest
+        return f
+
+    monkeypatch.setattr(plan_mod, "tile_altitude_bounds", bounds(0.0))
+    assert plan_mod._diffuse_floor_lux(scene, None, None, None, 0.0) == 0.0
+    monkeypatch.setattr(plan_mod, "tile_altitude_bounds", bounds(1e-6))
+    assert plan_mod._diffuse_floor_lux(scene, None, None, None, 0.0) > 0.0
+    assert seen == [0.0, 1e-6]
+
+
 @settings(max_examples=80, derandomize=True, database=None, deadline=None, suppress_health_check=list(HealthCheck))
 @given(spec=cases(), sky_view=st.sampled_from((True, False, False)))
 def test_the_day_sky_floor_holds_in_every_cell_and_is_used_when_the_sun_is_up(spec, sky_view):
