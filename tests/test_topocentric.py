@@ -1,0 +1,163 @@
+"""The observer's place on the ellipsoid, lunar parallax, refraction of a direction, and the
+azimuth field, against references written outside geoillum (issue 13).
+
+* :func:`geoillum.coordinates.observer_offset_enu_km` against PROJ (``pyproj``, EPSG:4979 →
+  EPSG:4978 geodetic → Earth-centred Cartesian on WGS84), rotated into the local
+  east-north-up axes by the textbook rotation written out here: to 1 mm.
+* :func:`geoillum.coordinates.topocentric`: a body at a known Earth-centred position (the
+  Moon's distance, and a near one at 7000 km where parallax is tens of degrees) seen from an
+  observer that PROJ places: direction and distance of body − observer, to 1e-12.
+* :func:`geoillum.coordinates.refract_enu`: the refracted vector is a unit vector with the
+  azimuth kept and the altitude raised by the refraction of Bennett's formula (written out
+  here), for vectors that rounding leaves a hair longer than 1 (straight up and down).
+* :func:`geoillum.ephemeris.source_direction`'s ``altitude_deg`` / ``azimuth_deg`` fields (the
+  DE421 tests compare its vector): rebuilt into a direction, within the Sun's and the Moon's
+  DE421 tolerances of Skyfield's apparent alt/az (tests/data/de421_reference.npz); and the
+  default is geocentric (no parallax), which DE421's geocentric Moon tells from topocentric.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+from geoillum.coordinates import observer_offset_enu_km, refract_enu, topocentric
+from geoillum.ephemeris import compute_ephemeris, source_direction
+
+pyproj = pytest.importorskip("pyproj")
+
+DATA = pathlib.Path(__file__).resolve().parent / "data" / "de421_reference.npz"
+MM_KM = 1e-6  #: 1 mm [km]
+SUN_MAX_DEG = 0.02  #: tests/test_ephemeris_de421.py SUN_MAX
+MOON_TOPO_MAX_DEG = 0.25  #: above test_ephemeris_de421's p99 of 0.20° (a max over 2000 places)
+LATS = [-90.0, -89.99, -60.0, -23.4, 0.0, 12.5, 45.0, 71.3, 89.99, 90.0]
+HEIGHTS_M = [-430.0, 0.0, 1234.5, 8848.0]
+
+
+def ecef_km(lat_deg, lon_deg, h_m):
+    t = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
+    lon, lat, h = (np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(lon_deg, lat_deg, h_m))
+    x, y, z = t.transform(lon, lat, h)
+    return np.stack([np.asarray(x), np.asarray(y), np.asarray(z)]) / 1000.0
+
+
+def to_enu(vec, lat_deg, lon_deg):
+    """Earth-centred Cartesian components → local (east, north, up) at a geodetic place."""
+    p, l = np.radians(lat_deg), np.radians(lon_deg)
+    x, y, z = vec
+    e = -np.sin(l) * x + np.cos(l) * y
+    n = -np.sin(p) * np.cos(l) * x - np.sin(p) * np.sin(l) * y + np.cos(p) * z
+    u = np.cos(p) * np.cos(l) * x + np.cos(p) * np.sin(l) * y + np.sin(p) * z
+    return np.stack([e, n, u])
+
+
+@pytest.mark.parametrize("lon", [-179.5, 0.0, 33.3, 151.2])
+def test_observer_offset_is_the_wgs84_position_in_local_axes(lon):
+    lat, h = np.meshgrid(LATS, HEIGHTS_M, indexing="ij")
+    want = to_enu(ecef_km(lat, lon, h), lat, lon)
+    got = observer_offset_enu_km(lat, h)
+    np.testing.assert_allclose(got, want, rtol=0, atol=MM_KM)
+    # and what the numbers mean: the geocentre off the vertical by up to ~21 km at 45°
+    assert np.abs(got[1]).max() > 21.0 and np.abs(got[1][[0, -1]]).max() < MM_KM
+
+
+@pytest.mark.parametrize("distance_km", [384400.0, 7000.0])
+def test_topocentric_is_the_direction_of_body_minus_observer(distance_km):
+    rng = np.random.default_rng(40)
+    n = 400
+    lat = rng.uniform(-90.0, 90.0, n)
+    lat[:4] = [90.0, -90.0, 0.0, 45.0]
+    lon = rng.uniform(-180.0, 180.0, n)
+    h = rng.uniform(-400.0, 9000.0, n)
+    body_dir = rng.normal(size=(3, n))
+    body_dir /= np.linalg.norm(body_dir, axis=0)
+    body = body_dir * distance_km  # Earth-centred position of the body [km]
+    obs = ecef_km(lat, lon, h)
+    rel = body - obs
+    want_dist = np.linalg.norm(rel, axis=0)
+    want = to_enu(rel / want_dist, lat, lon)
+    geo = to_enu(body_dir, lat, lon)  # the geocentric direction, in the observer's axes
+    got, got_dist = topocentric(tuple(geo), np.full(n, distance_km), lat, h)
+    np.testing.assert_allclose(np.stack(got), want, rtol=0, atol=1e-12 * distance_km / 7000.0 + 1e-12)
+    np.testing.assert_allclose(got_dist, want_dist, rtol=1e-12)
+    # the parallax is not small here: up to ~1° for the Moon, tens of degrees at 7000 km
+    sep = np.degrees(np.arccos(np.clip(np.sum(np.stack(got) * geo, axis=0), -1, 1)))
+    assert sep.max() > (0.9 if distance_km > 1e5 else 30.0)
+
+
+def bennett_refraction_deg(true_deg):
+    """Bennett (1982) in the true altitude, solved by bisection (tests/test_apparent_altitude.py's)."""
+    lo, hi = np.zeros_like(true_deg), np.full_like(true_deg, 2.0)
+    for _ in range(60):
+        r = 0.5 * (lo + hi)
+        ha = true_deg + r
+        f = r - 1.0 / np.tan(np.radians(ha + 7.31 / (ha + 4.4))) / 60.0
+        lo, hi = np.where(f < 0, r, lo), np.where(f < 0, hi, r)
+    return 0.5 * (lo + hi)
+
+
+def test_refract_enu_keeps_the_azimuth_and_a_unit_vector_and_raises_by_the_refraction():
+    rng = np.random.default_rng(7)
+    alt = np.concatenate([rng.uniform(-0.99, 89.0, 300), [0.0, 5.0, 30.0]])
+    az = np.concatenate([rng.uniform(0.0, 360.0, 300), [0.0, 90.0, 225.0]])
+    a, z = np.radians(alt), np.radians(az)
+    enu = (np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a))
+    (e, n, u), alt_app = refract_enu(enu, model="bennett")
+    np.testing.assert_allclose(e * e + n * n + u * u, 1.0, atol=1e-12)
+    dz = (np.degrees(np.arctan2(e, n)) - az + 180.0) % 360.0 - 180.0
+    np.testing.assert_allclose(dz, 0.0, atol=1e-9)
+    np.testing.assert_allclose(alt_app, alt + bennett_refraction_deg(alt), atol=1e-6)
+    np.testing.assert_allclose(np.degrees(np.arcsin(u)), alt_app, atol=1e-9)
+    assert np.all(alt_app - alt > 0.0)  # raised, by more than a minute of arc below 40°
+    assert np.all((alt_app - alt)[alt < 40.0] > 1.0 / 60.0)
+
+
+def test_vectors_a_hair_longer_than_one_stay_finite():
+    """Normalised vectors can come out an ulp longer than 1: straight up and straight down."""
+    one = np.nextafter(1.0, 2.0)
+    enu = (np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([one, -one]))
+    (e, n, u), alt_app = refract_enu(enu, model="bennett")
+    assert np.all(np.isfinite(alt_app)) and np.all(np.isfinite(u))
+    assert alt_app[0] == pytest.approx(90.0, abs=1e-9) and alt_app[1] == pytest.approx(-90.0, abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def ref():
+    if not DATA.exists():
+        pytest.fail(f"{DATA} is missing: run `.venv/bin/python tests/build_de421_reference.py`")
+    with np.load(DATA) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _sep_deg(alt1, az1, alt2, az2):
+    a1, a2, z1, z2 = map(np.radians, (alt1, alt2, az1, az2))
+    c = np.sin(a1) * np.sin(a2) + np.cos(a1) * np.cos(a2) * np.cos(z1 - z2)
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def test_altitude_and_azimuth_fields_point_where_de421_does(ref):
+    eph = compute_ephemeris(ref["jd_ut1"])
+    sun = source_direction(eph, "sun", ref["lat"], ref["lon"], ref["elevation_m"])
+    s = _sep_deg(sun.altitude_deg, sun.azimuth_deg, ref["sun_alt_app"], ref["sun_az_app"])
+    assert s.max() <= SUN_MAX_DEG, s.max()
+    assert np.all((sun.azimuth_deg >= 0.0) & (sun.azimuth_deg < 360.0))
+    moon = source_direction(eph, "moon", ref["lat"], ref["lon"], ref["elevation_m"], parallax=True)
+    keys = [k for k in ref if k.startswith("moon_alt")]
+    alt_key = "moon_alt_app" if "moon_alt_app" in ref else keys[0]
+    az_key = alt_key.replace("alt", "az")
+    m = _sep_deg(moon.altitude_deg, moon.azimuth_deg, ref[alt_key], ref[az_key])
+    assert np.percentile(m, 99) <= 0.20 and m.max() <= MOON_TOPO_MAX_DEG, (np.percentile(m, 99), m.max())
+    # the sample spans all quadrants, so a swapped atan2 argument cannot pass
+    assert np.histogram(sun.azimuth_deg, bins=4, range=(0, 360))[0].min() > len(s) // 10
+
+
+def test_the_default_direction_is_geocentric(ref):
+    """``parallax`` is off unless asked: the Moon's default direction matches DE421's geocentric
+    one, and parallax moves it by the ~0.9° median horizontal parallax."""
+    eph = compute_ephemeris(ref["jd_ut1"])
+    default = source_direction(eph, "moon", ref["lat"], ref["lon"], ref["elevation_m"])
+    topo = source_direction(eph, "moon", ref["lat"], ref["lon"], ref["elevation_m"], parallax=True)
+    moved = _sep_deg(default.altitude_deg, default.azimuth_deg, topo.altitude_deg, topo.azimuth_deg)
+    assert np.median(moved) > 0.5
+    assert np.allclose(default.distance_km, eph.moon_distance_km)
