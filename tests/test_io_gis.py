@@ -188,6 +188,24 @@ def test_georef_from_a_dem_whose_transform_is_an_affine():
     assert g.geotransform == t.to_gdal() and (g.width, g.height) == (4, 3)
 
 
+@pytest.mark.parametrize(("attrs", "why"), [
+    ({"transform": (30.0, 0.0, 345000.0, 0.0, -25.0, 5105000.0)}, "'crs_wkt'"),
+    ({"crs_wkt": "EPSG:32632"}, "'transform'"),
+    ({"crs_wkt": "EPSG:32632", "transform": (30.0, 0.0, 345000.0)}, "not enough values"),
+    ({"crs_wkt": "EPSG:32632", "transform": (30.0, "x", 345000.0, 0.0, -25.0, 5105000.0)}, "could not convert"),
+])
+def test_a_dem_without_its_georeferencing_is_refused_saying_what_it_needs(attrs, why):
+    """Georef.from_dem names the two attributes it needs, where they come from, and what was wrong."""
+    import xarray as xr
+
+    dem = xr.DataArray(np.zeros((3, 4)), dims=("y", "x"), attrs=attrs)
+    with pytest.raises(InputError) as err:
+        Georef.from_dem(dem)
+    msg = str(err.value)
+    assert "'crs_wkt'" in msg and "'transform'" in msg and "geoillum.open_dem" in msg, msg
+    assert why in msg, msg
+
+
 @pytest.mark.parametrize(("gt", "size", "says"), [
     ((345000.0, 30.0, 0.0, 5105000.0, 0.0), (4, 3), "geotransform must be 6 finite numbers"),
     ((345000.0, 30.0, 0.0, float("nan"), 0.0, -25.0), (4, 3), "geotransform must be 6 finite numbers"),
