@@ -140,7 +140,8 @@ GROUPS: dict[str, Group] = {
     "ephemeris": _g(["geoillum/sun.py", "geoillum/moon.py", "geoillum/coordinates.py", "geoillum/ephemeris.py"],
                     T_TIME + ["tests/test_point_hard_cases.py", "tests/test_precision.py",
                               "tests/test_bright_limb.py", "tests/test_apparent_altitude.py",
-                              "tests/test_topocentric.py", "tests/test_validated_dates_warning.py"]),
+                              "tests/test_topocentric.py", "tests/test_validated_dates_warning.py",
+                              "tests/test_paper_series.py"]),
     "light": _g(["geoillum/sources.py", "geoillum/moonmag.py", "geoillum/usno.py", "geoillum/nightsky.py",
                  "geoillum/atmosphere.py", "geoillum/chain.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
