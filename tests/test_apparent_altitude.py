@@ -179,3 +179,41 @@ def test_directions_carry_the_taper(refraction):
     none = source_direction(compute_ephemeris(jd), "sun", lat, lon)
     np.testing.assert_allclose(d.true_altitude_deg, none.altitude_deg, atol=1e-12)
     assert math.isclose(float(np.linalg.norm([d.enu[0][0], d.enu[1][0], d.enu[2][0]])), 1.0, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["bennett", "saemundsson"])
+def test_the_refraction_table_built_afresh_follows_the_formula(model, monkeypatch):
+    """The table path (arrays of more than 20 000 values) from an empty table cache: built over
+    −3…90° at 0.005°, it follows the formula to the stated 1e-6° everywhere, the taper included."""
+    from geoillum import coordinates
+
+    monkeypatch.setattr(coordinates, "_TABLES", {})
+    h = np.linspace(-3.5, 90.0, 40001)
+    r = refraction_deg(h, model=model)
+    assert model in coordinates._TABLES
+    grid, table = coordinates._TABLES[model]
+    assert grid[0] == -3.0 and abs(grid[-1] - 90.0) < 1e-9 and np.allclose(np.diff(grid), 0.005)
+    above = h >= TAPER_TOP_DEG  # near the zenith the formulas dip below 0, where refraction is 0
+    np.testing.assert_allclose(r[above], np.maximum(FORMULAS[model](h[above]), 0.0), atol=FORMULA_TOL_DEG)
+    r_top = float(FORMULAS[model](np.array(TAPER_TOP_DEG)))
+    band = (h < TAPER_TOP_DEG) & (h > TAPER_BOTTOM_DEG)
+    np.testing.assert_allclose(r[band], r_top * (h[band] - TAPER_BOTTOM_DEG) / (TAPER_TOP_DEG - TAPER_BOTTOM_DEG),
+                               atol=FORMULA_TOL_DEG)
+    assert np.all(r[h <= TAPER_BOTTOM_DEG] == 0.0)
+    # a second call reuses the table and gives the same values
+    np.testing.assert_array_equal(refraction_deg(h, model=model), r)
+
+
+@pytest.mark.parametrize("size", [101, 20001])
+def test_refraction_of_float32_altitudes_is_computed_in_float64(size):
+    """float32 altitudes (rasters) are read as float64: the same refraction as the float64 values."""
+    h32 = np.linspace(-2.5, 60.0, size, dtype=np.float32)
+    r32 = refraction_deg(h32)
+    assert r32.dtype == np.float64
+    np.testing.assert_array_equal(r32, refraction_deg(h32.astype(np.float64)))
+
+
+def test_an_unknown_refraction_model_is_named_with_the_choices():
+    with pytest.raises(ValueError) as err:
+        refraction_deg(np.array([1.0]), model="bennet")
+    assert "'bennet'" in str(err.value) and "'bennett'" in str(err.value) and "'saemundsson'" in str(err.value)

@@ -161,3 +161,39 @@ def test_the_default_direction_is_geocentric(ref):
     moved = _sep_deg(default.altitude_deg, default.azimuth_deg, topo.altitude_deg, topo.azimuth_deg)
     assert np.median(moved) > 0.5
     assert np.allclose(default.distance_km, eph.moon_distance_km)
+
+
+def test_enu_to_altaz_is_the_altitude_and_the_clockwise_azimuth_of_the_vector():
+    """Altitude = asin(up) of a unit vector, azimuth = atan2(east, north) in [0, 360), at any length."""
+    from geoillum.coordinates import enu_to_altaz
+
+    rng = np.random.default_rng(11)
+    alt = rng.uniform(-90.0, 90.0, 500)
+    az = rng.uniform(0.0, 360.0, 500)
+    a, z = np.radians(alt), np.radians(az)
+    scale = rng.uniform(0.1, 10.0, 500)  # the direction does not depend on the length
+    enu = (scale * np.cos(a) * np.sin(z), scale * np.cos(a) * np.cos(z), scale * np.sin(a))
+    got_alt, got_az = enu_to_altaz(enu)
+    np.testing.assert_allclose(got_alt, alt, atol=1e-9)
+    np.testing.assert_allclose((got_az - az + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
+    assert np.all((got_az >= 0.0) & (got_az < 360.0))
+
+
+def test_local_sky_is_source_direction_for_both_with_the_same_options(ref):
+    """local_sky passes the place, the elevation and the options on: parallax from 0 and 8 km up."""
+    from geoillum.ephemeris import local_sky
+
+    eph = compute_ephemeris(ref["jd_ut1"][:200])
+    lat, lon = ref["lat"][:200], ref["lon"][:200]
+    for kw in ({}, {"parallax": True}, {"parallax": True, "refraction": "bennett"}):
+        for h in (0.0, 8000.0):
+            sky = local_sky(eph, lat, lon, h, **kw)
+            for name in ("sun", "moon"):
+                want = source_direction(eph, name, lat, lon, h, **kw)
+                got = getattr(sky, name)
+                np.testing.assert_array_equal(got.altitude_deg, want.altitude_deg, err_msg=f"{name} {kw} {h}")
+                np.testing.assert_array_equal(got.azimuth_deg, want.azimuth_deg, err_msg=f"{name} {kw} {h}")
+    # and the elevation does move the Moon when parallax is on (by ~h/τ = 8/384400 rad ≈ 0.001°)
+    lo = local_sky(eph, lat, lon, 0.0, parallax=True).moon.altitude_deg
+    hi = local_sky(eph, lat, lon, 8000.0, parallax=True).moon.altitude_deg
+    assert np.abs(hi - lo).max() > 5e-4
