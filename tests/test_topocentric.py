@@ -197,3 +197,26 @@ def test_local_sky_is_source_direction_for_both_with_the_same_options(ref):
     lo = local_sky(eph, lat, lon, 0.0, parallax=True).moon.altitude_deg
     hi = local_sky(eph, lat, lon, 8000.0, parallax=True).moon.altitude_deg
     assert np.abs(hi - lo).max() > 5e-4
+
+
+def test_the_defaults_are_sea_level_and_bennett():
+    """Omitted elevation is 0 m (the WGS84 ellipsoid, PROJ's h = 0); omitted refraction model is Bennett's."""
+    from geoillum.coordinates import refraction_deg
+    from geoillum.ephemeris import local_sky
+
+    lat = np.array(LATS)
+    want = to_enu(ecef_km(lat, 10.0, 0.0), lat, 10.0)
+    np.testing.assert_allclose(observer_offset_enu_km(lat), want, rtol=0, atol=MM_KM)
+    body = np.array([[0.3], [0.4], [np.sqrt(1 - 0.25)]]) * np.ones((3, lat.size)) * 384400.0
+    rel = body - ecef_km(lat, 10.0, 0.0)
+    geo = to_enu(body / 384400.0, lat, 10.0)
+    got, dist = topocentric(tuple(geo), np.full(lat.size, 384400.0), lat)
+    np.testing.assert_allclose(dist, np.linalg.norm(rel, axis=0), rtol=1e-13)
+    h = np.linspace(-0.9, 80.0, 50)
+    np.testing.assert_allclose(refraction_deg(h), bennett_refraction_deg(h), atol=1e-6)
+    eph = compute_ephemeris(np.linspace(2451545.0, 2451575.0, lat.size))
+    for kw in ({"parallax": True}, {}):
+        d0 = source_direction(eph, "moon", lat, 10.0, **kw)
+        d1 = source_direction(eph, "moon", lat, 10.0, 0.0, **kw)
+        np.testing.assert_array_equal(d0.altitude_deg, d1.altitude_deg)
+        np.testing.assert_array_equal(local_sky(eph, lat, 10.0, **kw).moon.altitude_deg, d1.altitude_deg)

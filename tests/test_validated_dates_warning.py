@@ -71,4 +71,5 @@ def test_the_count_is_given_for_several_dates_when_asked():
     (uncounted,) = caught([JD_1900, JD_2100, 2461000.5], counted=False)
     assert " times) is outside" not in uncounted and "of 3" not in uncounted, uncounted
     (single,) = caught([JD_1900])
+    assert single.startswith("times: 1900-01-01"), single  # what defaults to "times"
     assert " is outside" in single and "of 1" not in single and "XX" not in single, single
