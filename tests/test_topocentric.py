@@ -220,3 +220,14 @@ def test_the_defaults_are_sea_level_and_bennett():
         d1 = source_direction(eph, "moon", lat, 10.0, 0.0, **kw)
         np.testing.assert_array_equal(d0.altitude_deg, d1.altitude_deg)
         np.testing.assert_array_equal(local_sky(eph, lat, 10.0, **kw).moon.altitude_deg, d1.altitude_deg)
+
+
+def test_enu_array_stacks_the_broadcast_components():
+    from geoillum.coordinates import enu_array
+
+    e, n, u = np.array([[1.0], [2.0]]), np.array([3.0, 4.0, 5.0]), np.float64(6.0)
+    got = enu_array((e, n, u))
+    assert got.shape == (3, 2, 3)
+    np.testing.assert_array_equal(got[0], np.broadcast_to(e, (2, 3)))
+    np.testing.assert_array_equal(got[1], np.broadcast_to(n, (2, 3)))
+    np.testing.assert_array_equal(got[2], np.full((2, 3), 6.0))
