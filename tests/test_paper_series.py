@@ -114,3 +114,16 @@ def test_delta_t_moves_the_positions_to_tt_and_leaves_sidereal_time_in_ut():
     plain = compute_ephemeris(jd)
     assert np.all(plain.jd_ephemeris == jd)
     assert np.abs(plain.moon_longitude_rad - e.moon_longitude_rad).min() > 1e-5  # ~0.01° in 64 s: the Moon moved
+
+
+def test_float32_and_integer_dates_are_read_as_float64():
+    """Dates given as float32 or integers: the ephemeris of those values in float64, with float64 fields."""
+    from geoillum.ephemeris import compute_ephemeris
+
+    jd64 = np.array([2451545.0, 2460000.0, 2433283.0])
+    for jd in (jd64.astype(np.float32), jd64.astype(np.int64), [2451545, 2460000, 2433283]):
+        e = compute_ephemeris(jd, delta_t=True)
+        ref = compute_ephemeris(np.asarray(jd, dtype=np.float64), delta_t=True)
+        assert e.jd_ut.dtype == np.float64 and e.jd_ephemeris.dtype == np.float64
+        np.testing.assert_array_equal(e.moon_ra_rad, ref.moon_ra_rad)
+        np.testing.assert_array_equal(e.gmst_rad, ref.gmst_rad)
