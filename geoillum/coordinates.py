@@ -95,7 +95,8 @@ def equatorial_to_enu(ra_rad, dec_rad, gmst_rad, latitude_deg, longitude_deg, *,
     (ny, 1) and longitude as (1, nx), ``east`` stays (1, nx): the trigonometry is done once
     per row and once per column, and only the products are per cell.  The hour angle is
     always float64; ``dtype=np.float32`` makes only those per-cell products float32 (a unit
-    vector component to 6e-8, i.e. 3e-6°), which is what raster layers need.
+    vector component to two float32 ulps of 1, 2.4e-7, i.e. 1.4e-5°; measured 1.2e-7 by
+    tests/test_topocentric.py), which is what raster layers need.
     """
     lat = np.radians(np.asarray(latitude_deg, dtype=np.float64))
     lon = np.radians(np.asarray(longitude_deg, dtype=np.float64))

@@ -127,3 +127,35 @@ def test_float32_and_integer_dates_are_read_as_float64():
         assert e.jd_ut.dtype == np.float64 and e.jd_ephemeris.dtype == np.float64
         np.testing.assert_array_equal(e.moon_ra_rad, ref.moon_ra_rad)
         np.testing.assert_array_equal(e.gmst_rad, ref.gmst_rad)
+
+
+def test_float32_inputs_of_eq3_and_eq6_are_read_as_float64():
+    """Eq. 3's obliquity of a float32 T, and Eq. 6's phase angle of a float32 Sun distance: the
+    float64 results of those values (numpy would keep a float32 array float32 through a product
+    with a Python float)."""
+    from geoillum.coordinates import obliquity_rad
+    from geoillum.moon import phase_angle
+
+    t32 = np.array([-2.0, 0.26, 1.7], dtype=np.float32)
+    assert obliquity_rad(t32).dtype == np.float64
+    np.testing.assert_array_equal(obliquity_rad(t32), obliquity_rad(t32.astype(np.float64)))
+    jd = _jd()[:100]
+    sl, _, sd = sun_ecliptic(jd)
+    ml, mb, md = moon_ecliptic(jd)
+    sd32 = sd.astype(np.float32)
+    np.testing.assert_array_equal(phase_angle(sl, sd32, ml, mb, md), phase_angle(sl, sd32.astype(np.float64), ml, mb, md))
+
+
+def test_algorithm3_gmst_matches_iau1982_over_four_millennia():
+    """Algorithm 3 (MODEL-NOTES' reading, Meeus 12.4) is the IAU 1982 GMST: ERFA's gmst82 over
+    years 0–4000 (|T| ≤ 20), where the T³ term reaches 2e-4°, to 5e-6° (float64 day counts)."""
+    import erfa
+
+    from geoillum.coordinates import gmst_deg
+
+    t = np.linspace(-20.0, 20.0, 161)
+    jd = 2451545.0 + 36525.0 * t
+    ref = np.degrees(erfa.gmst82(2400000.5, jd - 2400000.5))
+    err = np.abs((gmst_deg(jd) - ref + 180.0) % 360.0 - 180.0)
+    assert err.max() <= 5e-6, err.max()
+    assert (20.0 ** 3) / 38710000.0 > 40 * 5e-6  # the T³ term is far above the tolerance there

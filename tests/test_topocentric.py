@@ -29,6 +29,7 @@ pyproj = pytest.importorskip("pyproj")
 
 DATA = pathlib.Path(__file__).resolve().parent / "data" / "de421_reference.npz"
 MM_KM = 1e-6  #: 1 mm [km]
+F32_UNIT_ATOL = 2.0 * float(np.spacing(np.float32(1.0)))  #: two float32 ulps of 1 (2.4e-7) [-]
 SUN_MAX_DEG = 0.02  #: tests/test_ephemeris_de421.py SUN_MAX
 MOON_TOPO_MAX_DEG = 0.25  #: above test_ephemeris_de421's p99 of 0.20° (a max over 2000 places)
 LATS = [-90.0, -89.99, -60.0, -23.4, 0.0, 12.5, 45.0, 71.3, 89.99, 90.0]
@@ -231,3 +232,66 @@ def test_enu_array_stacks_the_broadcast_components():
     np.testing.assert_array_equal(got[0], np.broadcast_to(e, (2, 3)))
     np.testing.assert_array_equal(got[1], np.broadcast_to(n, (2, 3)))
     np.testing.assert_array_equal(got[2], np.full((2, 3), 6.0))
+
+
+def test_parallax_in_source_direction_is_body_minus_observer_by_proj():
+    """source_direction(parallax=True) for the Moon: its geocentric direction times its distance,
+    less the observer that PROJ places (EPSG:4979 → 4978), seen in the local axes (to 1e-10)."""
+    rng = np.random.default_rng(3)
+    n = 300
+    jd = rng.uniform(2433282.5, 2469807.5, n)
+    lat = rng.uniform(-89.0, 89.0, n)
+    lat[:3] = [60.0, -45.0, 0.0]
+    lon = rng.uniform(-180.0, 180.0, n)
+    h = rng.uniform(0.0, 8000.0, n)
+    eph = compute_ephemeris(jd)
+    geo = np.stack(source_direction(eph, "moon", lat, lon, h).enu)
+    p, l = np.radians(lat), np.radians(lon)
+    # local (e, n, u) → Earth-centred: the transpose of to_enu's rotation
+    x = -np.sin(l) * geo[0] - np.sin(p) * np.cos(l) * geo[1] + np.cos(p) * np.cos(l) * geo[2]
+    y = np.cos(l) * geo[0] - np.sin(p) * np.sin(l) * geo[1] + np.cos(p) * np.sin(l) * geo[2]
+    z = np.cos(p) * geo[1] + np.sin(p) * geo[2]
+    rel = np.stack([x, y, z]) * eph.moon_distance_km - ecef_km(lat, lon, h)
+    dist = np.linalg.norm(rel, axis=0)
+    want = to_enu(rel / dist, lat, lon)
+    topo = source_direction(eph, "moon", lat, lon, h, parallax=True)
+    np.testing.assert_allclose(np.stack(topo.enu), want, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(topo.distance_km, dist, rtol=1e-12)
+
+
+def test_the_sun_has_no_distance_and_azimuth_false_skips_it():
+    eph = compute_ephemeris(np.array([2451545.0, 2460000.0]))
+    sun = source_direction(eph, "sun", 45.0, 7.0)
+    assert sun.distance_km is None
+    assert source_direction(eph, "moon", 45.0, 7.0).distance_km is not None
+    assert source_direction(eph, "sun", 45.0, 7.0, azimuth=False).azimuth_deg is None
+    assert sun.azimuth_deg is not None
+
+
+def test_float32_directions_keep_float32_products_within_their_precision():
+    """dtype=np.float32 (raster layers): the per-cell unit vector in float32, within two float32 ulps of 1 of float64."""
+    eph = compute_ephemeris(np.array([2451545.3]))
+    lat = np.linspace(-80.0, 80.0, 9)[:, None]
+    lon = np.linspace(-170.0, 170.0, 7)[None, :]
+    d32 = source_direction(eph, "sun", lat, lon, dtype=np.float32)
+    d64 = source_direction(eph, "sun", lat, lon)
+    assert all(np.asarray(c).dtype == np.float32 for c in d32.enu)
+    for a, b in zip(d32.enu, d64.enu):
+        np.testing.assert_allclose(np.broadcast_to(a, (9, 7)), np.broadcast_to(b, (9, 7)), rtol=0, atol=F32_UNIT_ATOL)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_source_at_the_nadir_or_the_zenith_has_a_finite_altitude(dtype):
+    """The up component of a source straight below or above rounds to ±(1 + an ulp) at most places
+    (in float64 and in float32): the altitude is still ±90°, not NaN."""
+    import dataclasses
+
+    lat = np.linspace(-89.9, 89.9, 2001)
+    base = compute_ephemeris(np.full(lat.size, 2451545.0))
+    for dec, want in ((-lat, -90.0), (lat, 90.0)):
+        ra = np.full(lat.size, np.pi if want < 0 else 0.0)  # hour angle 180° (nadir) or 0° (zenith) at GMST 0, lon 0
+        eph = dataclasses.replace(base, sun_ra_rad=ra, sun_dec_rad=np.radians(dec), gmst_rad=np.zeros(lat.size))
+        d = source_direction(eph, "sun", lat, 0.0, dtype=dtype)
+        assert np.abs(np.asarray(d.enu[2], dtype=np.float64)).max() > 1.0  # the case this guards
+        assert np.all(np.isfinite(d.altitude_deg)) and np.all(np.isfinite(d.true_altitude_deg))
+        np.testing.assert_allclose(d.altitude_deg, want, atol=0.05)
