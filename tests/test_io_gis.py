@@ -188,6 +188,28 @@ def test_georef_from_a_dem_whose_transform_is_an_affine():
     assert g.geotransform == t.to_gdal() and (g.width, g.height) == (4, 3)
 
 
+@pytest.mark.parametrize("wkt_attr", ["crs_wkt", "spatial_ref"])
+def test_georef_from_a_dataset_with_either_wkt_attribute(wkt_attr):
+    """CF writers (xarray, rioxarray) name the WKT ``crs_wkt``, GDAL's netCDF driver ``spatial_ref``:
+    a ``spatial_ref`` coordinate with either one alone (and ``GeoTransform``) is read."""
+    import xarray as xr
+
+    wkt = "EPSG:32632"
+    gt = (345000.0, 30.0, 0.0, 5105000.0, 0.0, -25.0)
+    ds = xr.Dataset({"v": (("y", "x"), np.zeros((3, 4)))},
+                    coords={"spatial_ref": ((), 0, {wkt_attr: wkt, "GeoTransform": " ".join(map(str, gt))})})
+    g = Georef.from_dataset(ds)
+    assert g.crs_wkt == wkt and g.geotransform == gt and (g.width, g.height) == (4, 3)
+    if wkt_attr == "crs_wkt":  # with both, crs_wkt is the one taken
+        ds["spatial_ref"].attrs["spatial_ref"] = "EPSG:4326"
+        assert Georef.from_dataset(ds).crs_wkt == wkt
+    bare = ds.copy()
+    bare["spatial_ref"].attrs = {"GeoTransform": " ".join(map(str, gt))}
+    with pytest.raises(InputError) as err:
+        Georef.from_dataset(bare)
+    assert "'spatial_ref' coordinate with 'crs_wkt' and 'GeoTransform'" in str(err.value)
+
+
 @pytest.mark.parametrize(("attrs", "why"), [
     ({"transform": (30.0, 0.0, 345000.0, 0.0, -25.0, 5105000.0)}, "'crs_wkt'"),
     ({"crs_wkt": "EPSG:32632"}, "'transform'"),

@@ -178,10 +178,14 @@ def unassigned_tests() -> list[str]:
                   if p.relative_to(ROOT).as_posix() not in known)
 
 
-#: mutmut's verdicts counted as killed: a test failed, or the mutant ran past its time limit
-#: (mutmut calls a child killed by the hard CPU limit, SIGKILL one second after SIGXCPU, a
-#: "segfault"); every other verdict (survived, no tests, suspicious...) counts as not killed
-KILLED = {"killed", "timeout", "segfault", "caught by type check"}
+#: mutmut's verdicts counted as killed: a test failed.  A mutant that ran past its time limit
+#: ("timeout"; mutmut calls a child killed by the hard CPU limit, SIGKILL one second after
+#: SIGXCPU, a "segfault") is **not** counted as killed: in the georef group such children were
+#: seen to hang in the forked test process (NetCDF/HDF5 I/O after mutmut's fork) on mutants that
+#: every test passes when run directly (``from_dataset``'s ``or`` → ``and``, 2026-12-18).  So a
+#: timeout counts as not killed, is listed, and is tested again on the next run; every other
+#: verdict (survived, no tests, suspicious...) counts as not killed too.
+KILLED = {"killed", "caught by type check"}
 SLOW = {"timeout", "segfault"}
 
 
@@ -773,9 +777,10 @@ this file except the section "Equivalent mutants", which is written by hand.
 mutmut plants one small bug at a time in a copy of the code (a flipped operator or comparison, a
 changed constant or string, a dropped argument, `None` for a value) and runs the tests that reach the
 mutated function. A mutant no test notices **survives**. Score = killed / (mutants − equivalent),
-where killed includes the mutants that ran past their time limit ("timeouts", listed at the end);
-"no tests": mutants in code that none of the group's tests reach; "other": suspicious (the tests
-crashed oddly) or not checked.
+where killed does **not** include the mutants that ran past their time limit ("timeouts", listed
+at the end: a forked child can hang in NetCDF/HDF5 I/O on a mutant every test passes when run
+directly, so a timeout is no proof of a kill); "no tests": mutants in code that none of the
+group's tests reach; "other": timeouts, suspicious (the tests crashed oddly) or not checked.
 
 **Last run:** `{last.get('command', '?')}`, {last.get('date', '?')}, wall time
 {_hms(last.get('wall_s', 0))} ({last.get('machine', '?')}). A group run on its own since keeps its own
@@ -814,7 +819,7 @@ message names the key, the file and the value, not its letters. `wording()` in
 
 {chr(10).join(words) if words else "None."}
 
-## Timeouts (counted as killed)
+## Timeouts (not counted as killed)
 
 {chr(10).join(slow) if slow else "None."}
 
