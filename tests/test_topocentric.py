@@ -8,16 +8,15 @@ azimuth field, against references written outside geoillum (issue 13).
   Moon's distance, and a near one at 7000 km where parallax is tens of degrees) seen from an
   observer that PROJ places: direction and distance of body − observer, to 1e-12.
 * :func:`geoillum.coordinates.refract_enu`: the refracted vector is a unit vector with the
-  azimuth kept and the altitude raised by the refraction of Bennett's formula (written out
-  here), for vectors that rounding leaves a hair longer than 1 (straight up and down).
+  azimuth kept and the altitude raised by the refraction of Bennett's formula (as written out
+  in tests/test_apparent_altitude.py), for vectors that rounding leaves a hair longer than 1
+  (straight up and down).
 * :func:`geoillum.ephemeris.source_direction`'s ``altitude_deg`` / ``azimuth_deg`` fields (the
   DE421 tests compare its vector): rebuilt into a direction, within the Sun's and the Moon's
   DE421 tolerances of Skyfield's apparent alt/az (tests/data/de421_reference.npz); and the
   default is geocentric (no parallax), which DE421's geocentric Moon tells from topocentric.
 """
 from __future__ import annotations
-
-import pathlib
 
 import numpy as np
 import pytest
@@ -27,7 +26,9 @@ from geoillum.ephemeris import compute_ephemeris, source_direction
 
 pyproj = pytest.importorskip("pyproj")
 
-DATA = pathlib.Path(__file__).resolve().parent / "data" / "de421_reference.npz"
+from test_apparent_altitude import bennett_deg  # noqa: E402  (Bennett's formula, written out there)
+from test_ephemeris_de421 import ref  # noqa: E402,F401  (the DE421 reference file, as a fixture)
+
 MM_KM = 1e-6  #: 1 mm [km]
 F32_UNIT_ATOL = 2.0 * float(np.spacing(np.float32(1.0)))  #: two float32 ulps of 1 (2.4e-7) [-]
 SUN_MAX_DEG = 0.02  #: tests/test_ephemeris_de421.py SUN_MAX
@@ -87,17 +88,6 @@ def test_topocentric_is_the_direction_of_body_minus_observer(distance_km):
     assert sep.max() > (0.9 if distance_km > 1e5 else 30.0)
 
 
-def bennett_refraction_deg(true_deg):
-    """Bennett (1982) in the true altitude, solved by bisection (tests/test_apparent_altitude.py's)."""
-    lo, hi = np.zeros_like(true_deg), np.full_like(true_deg, 2.0)
-    for _ in range(60):
-        r = 0.5 * (lo + hi)
-        ha = true_deg + r
-        f = r - 1.0 / np.tan(np.radians(ha + 7.31 / (ha + 4.4))) / 60.0
-        lo, hi = np.where(f < 0, r, lo), np.where(f < 0, hi, r)
-    return 0.5 * (lo + hi)
-
-
 def test_refract_enu_keeps_the_azimuth_and_a_unit_vector_and_raises_by_the_refraction():
     rng = np.random.default_rng(7)
     alt = np.concatenate([rng.uniform(-0.99, 89.0, 300), [0.0, 5.0, 30.0]])
@@ -108,7 +98,7 @@ def test_refract_enu_keeps_the_azimuth_and_a_unit_vector_and_raises_by_the_refra
     np.testing.assert_allclose(e * e + n * n + u * u, 1.0, atol=1e-12)
     dz = (np.degrees(np.arctan2(e, n)) - az + 180.0) % 360.0 - 180.0
     np.testing.assert_allclose(dz, 0.0, atol=1e-9)
-    np.testing.assert_allclose(alt_app, alt + bennett_refraction_deg(alt), atol=1e-6)
+    np.testing.assert_allclose(alt_app, alt + bennett_deg(alt), atol=1e-6)
     np.testing.assert_allclose(np.degrees(np.arcsin(u)), alt_app, atol=1e-9)
     assert np.all(alt_app - alt > 0.0)  # raised, by more than a minute of arc below 40°
     assert np.all((alt_app - alt)[alt < 40.0] > 1.0 / 60.0)
@@ -121,14 +111,6 @@ def test_vectors_a_hair_longer_than_one_stay_finite():
     (e, n, u), alt_app = refract_enu(enu, model="bennett")
     assert np.all(np.isfinite(alt_app)) and np.all(np.isfinite(u))
     assert alt_app[0] == pytest.approx(90.0, abs=1e-9) and alt_app[1] == pytest.approx(-90.0, abs=1e-9)
-
-
-@pytest.fixture(scope="module")
-def ref():
-    if not DATA.exists():
-        pytest.fail(f"{DATA} is missing: run `.venv/bin/python tests/build_de421_reference.py`")
-    with np.load(DATA) as z:
-        return {k: z[k] for k in z.files}
 
 
 def _sep_deg(alt1, az1, alt2, az2):
@@ -214,7 +196,7 @@ def test_the_defaults_are_sea_level_and_bennett():
     got, dist = topocentric(tuple(geo), np.full(lat.size, 384400.0), lat)
     np.testing.assert_allclose(dist, np.linalg.norm(rel, axis=0), rtol=1e-13)
     h = np.linspace(-0.9, 80.0, 50)
-    np.testing.assert_allclose(refraction_deg(h), bennett_refraction_deg(h), atol=1e-6)
+    np.testing.assert_allclose(refraction_deg(h), bennett_deg(h), atol=1e-6)
     eph = compute_ephemeris(np.linspace(2451545.0, 2451575.0, lat.size))
     for kw in ({"parallax": True}, {}):
         d0 = source_direction(eph, "moon", lat, 10.0, **kw)
