@@ -15,6 +15,17 @@ DEG = 1.0  # tolerances are written as `0.02 * DEG`
 ARCSEC = 1.0 / 3600.0
 
 
+if os.environ.get("GEOILLUM_MUTANTS") == "1":
+    # under tools/mutants.py (``make mutants``): hypothesis does not shrink a failing example.
+    # The verdict is the same (the test fails on the first failing example); shrinking would
+    # only look for a smaller one, seconds per killed mutant.  Loaded before the test modules
+    # build their settings, which take their unset fields from the loaded profile.
+    from hypothesis import Phase, settings as _settings
+
+    _settings.register_profile("mutants", phases=[Phase.explicit, Phase.reuse, Phase.generate])
+    _settings.load_profile("mutants")
+
+
 def pytest_configure(config):
     """Before xdist starts its workers, fill numba's on-disk kernel cache in two processes.
 

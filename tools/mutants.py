@@ -78,7 +78,9 @@ ALSO_COPY = ["configs", "docs", "bench", "README.md", "CONTRIBUTING.md"]
 #: OpenEXR's global pool behind OpenImageIO (the child's first EXR write waits forever).  numba's
 #: workqueue layer is fork-safe, and exr_threads=-1 has OpenEXR work in the calling thread; neither
 #: changes a result.
-FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_threads=-1"}
+FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_threads=-1",
+             # tests/conftest.py: hypothesis does not shrink a failing example (same verdict)
+             "GEOILLUM_MUTANTS": "1"}
 
 # Test files per topic.  A group lists the files that test its modules; a listed file that does
 # not exist (yet) is left out.  Every tests/test_*.py must be in some group or in NOT_RUN: the
@@ -98,8 +100,9 @@ NOT_RUN = ["tests/test_distributed.py", "tests/test_distributed_tiles.py", "test
            "tests/test_file_safety.py", "tests/test_readme.py", "tests/test_config_bounds.py"]
 
 #: the raster property tests of test_hard_cases (random DEMs x scenes, 10-40 s each): kept where
-#: the raster pipeline is what is mutated (surface, plan, engine, terrain); the light models are
-#: reached by the point tests, at a fraction of the cost per surviving mutant
+#: the raster pipeline is what is mutated (surface, engine, terrain); the light models are
+#: reached by the point tests, and the plan by its own decision and soundness tests, at a
+#: fraction of the cost per surviving mutant
 RASTER_PROPERTIES = [f"tests/test_hard_cases.py::{t}" for t in
                      ("test_random_small_dems", "test_rotation_invariance", "test_split_tile_mosaic_equals_whole")]
 #: the ray-march comparison on real DEMs at the Sun's 2° and 5° (15-35 s each, two minutes in
@@ -146,8 +149,9 @@ GROUPS: dict[str, Group] = {
                  "geoillum/atmosphere.py", "geoillum/chain.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),
-    "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_soundness.py", "tests/test_continuity.py",
-                                                         "tests/test_apparent_altitude.py"], exclude=PRESENTATION),
+    "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
+                                                         "tests/test_continuity.py", "tests/test_apparent_altitude.py"],
+               deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
     "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py"], exclude=PRESENTATION),
     "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
               {"geoillum/job.py": JOB_FUNCTIONS}),
