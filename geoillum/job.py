@@ -20,7 +20,7 @@ from .chain import extinction_coefficient
 from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
 from .ephemeris import compute_ephemeris
 from .errors import DEMError, InputError, OutputError
-from .plan import NEGLIGIBLE, RunPlan, make_plan
+from .plan import RunPlan, make_plan
 from .scene import Scene
 from .timescale import jd_to_iso
 from .io import safety
@@ -465,7 +465,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
                     channels, skipped = backend.timestep(tp, stages)
                 for st, why in list(tp.skipped) + list(skipped):
                     summary.skipped.append((tp.time_utc, st, why))
-                channels = _complete(channels, plan, tp, skipped, terrain.shape, layers)
+                channels = _complete(channels, plan, tp, terrain.shape, layers)
                 attrs = _part_attrs(tp, list(tp.skipped) + list(skipped))
                 with stages("write"):
                     if tiles is None:
@@ -552,7 +552,7 @@ def _layers(out, plan: RunPlan):
     return [c for c in out.layers if c in plan.channels or c == "sky_view"]
 
 
-def _complete(channels, plan, tp, skipped, shape, layers):
+def _complete(channels, plan, tp, shape, layers):
     """Constant planes for sources skipped at this timestep, so every part has the same channels.
 
     Below the horizon (or exactly 0) the light is 0; a channel whose stages were skipped as
@@ -560,7 +560,7 @@ def _complete(channels, plan, tp, skipped, shape, layers):
     and is NaN — 0 lx would claim no starlight.  ``total.lux`` is computed either way (the
     skipped term cannot change it).  The header's ``geoillum:skipped`` says which and why.
     """
-    negligible = set(tp.negligible) | {s for s, why in skipped if why.startswith(NEGLIGIBLE)}
+    negligible = tp.negligible
     full = {}
     for ch in plan.channels:
         if ch in channels:

@@ -112,6 +112,9 @@ def test_a_disabled_source_is_skipped_as_disabled_and_has_no_channel(disabled):
     others = [s for s in ("sun", "moon", "stars") if s != disabled]
     assert all(f"{s}.lux" in plan.channels for s in others)
     assert ("sky.lux" in plan.channels) is True  # the other of the Sun and the Moon still has sky light
+    for tp in plan.timesteps:  # the sources after a disabled one are still decided, each once
+        decided = [s for s in ("sun", "moon", "stars") if s in tp.sources] + [s for s, _ in tp.skipped if "." not in s]
+        assert sorted(decided) == ["moon", "stars", "sun"], tp.describe()
 
 
 def test_the_channels_of_a_run():
@@ -160,6 +163,19 @@ def test_starlight_is_negligible_at_noon_only_when_the_scene_allows_skipping(sta
         tp = _plan(resolve_scene("planning", {"skip_negligible": True, "stars.model": stars_model, **opts}),
                    NOON).timesteps[0]
         assert "stars" in tp.sources, (opts, tp.describe())
+
+
+def test_starlight_in_fog_at_night_is_kept_however_faint():
+    """Without the day sky nothing floors a cell's total, so no term is negligible against it:
+    the paper's starlight through fog (turbidity model, 0.5 km: ~1e-15 lx at the zenith) is
+    still computed at midnight, whether or not twilight is on."""
+    for twilight in (False, True):
+        scene = resolve_scene("planning", {"stars.model": "undeger2009", "atmosphere.model": "turbidity",
+                                           "atmosphere.visibility_km": 0.5, "skip_negligible": True,
+                                           "twilight.enabled": twilight, "twilight.model": "urban2013"})
+        assert 0.0 < plan_mod._stars_bound_lux(scene) < 1e-10
+        tp = _plan(scene, MIDNIGHT).timesteps[0]
+        assert "stars" in tp.sources and tp.negligible == frozenset(), tp.describe()
 
 
 def test_starlight_bound_is_the_most_a_cell_gets():
@@ -315,6 +331,23 @@ def test_the_tile_centre_altitudes_and_the_moon_phase_match_de421(ref):  # noqa:
     assert len(sun_err) > 40
     # the limits of tests/test_ephemeris_de421.py (the Sun 0.02°, the topocentric Moon 0.2°, ~p99)
     assert max(sun_err) <= 0.02 and max(moon_err) <= 0.25 and max(az_err) <= 0.25
+
+
+def test_without_parallax_the_tile_centre_moon_is_off_by_the_parallax(ref):  # noqa: F811
+    """The scene's parallax option decides the header's Moon too: off, the Moon's altitude is
+    the geocentric direction's, off DE421's topocentric one by about the horizontal parallax
+    times cos(altitude) (~0.95°·cos h, always lower with it: the Moon seen from the surface)."""
+    scene = resolve_scene("planning", {"moon.parallax": False, "refraction": "none"})
+    excess = []
+    for k in np.arange(0, 2000, 40):
+        lat, lon = float(ref["lat"][k]), float(ref["lon"][k])
+        eph = compute_ephemeris(np.array([ref["jd_ut1"][k]]))
+        c = make_plan(scene, eph, coarse_lat=np.array([[lat]]), coarse_lon=np.array([[lon]]), half_diag_deg=0.0,
+                      centre_lat=lat, centre_lon=lon).timesteps[0].centre
+        hp = math.degrees(math.asin(6378.137 / float(eph.moon_distance_km[0])))
+        excess.append((c["moon_altitude_deg"] - float(ref["moon_alt_app"][k])) / (hp * math.cos(math.radians(
+            float(ref["moon_alt_app"][k])))))
+    assert 0.8 < float(np.median(excess)) < 1.2, np.median(excess)
 
 
 # ------------------------------------------------------------------------------ soundness, fixed cases

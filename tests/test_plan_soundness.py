@@ -492,8 +492,9 @@ def test_a_term_below_half_an_ulp_of_the_floor_changes_no_float32_total(log_floo
     assert limit >= 0.25 * floor * 2.0 ** -24  # and no needlessly small bound (within the binade: ≥ ¼)
 
 
-#: floors [lux] across float32's range: normal binades (their start, middle and top) and subnormals
-FLOORS_LUX = [2.0 ** k * m for k in (-125, -60, -24, -1, 0, 1, 20) for m in (1.0, 1.5, 1.999)] + \
+#: floors [lux] across float32's range: normal binades (their start, middle and top), floors
+#: whose limit is a float32 subnormal (2⁻¹²⁴ to 2⁻¹⁰²: -110, -103) and subnormal floors
+FLOORS_LUX = [2.0 ** k * m for k in (-125, -110, -103, -60, -24, -1, 0, 1, 20) for m in (1.0, 1.5, 1.999)] + \
              [1e-40, 1e-44, 2.0 ** -149, 3.0 * 2.0 ** -149, 2.0 ** -127]
 
 

@@ -93,6 +93,20 @@ def test_a_stack_cut_short_is_not_up_to_date_and_is_written_again(tmp_path, refe
     assert_same_pixels(out, reference)
 
 
+def test_a_stack_cut_inside_its_headers_is_refused_and_left_as_it_is(tmp_path):
+    """Cut so short that not even its headers read, a stack can no longer be told from a
+    foreign file: the rerun refuses the path (exit 2 from the CLI), names it and says what to
+    do, and leaves the file byte for byte (so ``job._up_to_date`` never meets an unreadable stack)."""
+    cfg = load_config(_config(tmp_path))
+    job.run_job(cfg, progress=False)
+    out = tmp_path / "out" / "stack.exr"
+    out.write_bytes(out.read_bytes()[:200])
+    before = out.read_bytes()
+    with pytest.raises(geoillum.errors.OutputError, match=r"(?s)output\.path.*stack\.exr.*not a geoillum EXR output.*move it away"):
+        job.run_job(cfg, progress=False)
+    assert out.read_bytes() == before
+
+
 def test_incomplete_finds_a_cut_or_a_zeroed_offset_table_in_single_and_multi_part_files(tmp_path, reference):
     from geoillum.io.exr import assemble_multipart, write_part_file
     from geoillum.io.georef import Georef

@@ -79,6 +79,8 @@ ALSO_COPY = ["configs", "docs", "bench", "README.md", "CONTRIBUTING.md"]
 #: workqueue layer is fork-safe, and exr_threads=-1 has OpenEXR work in the calling thread; neither
 #: changes a result.
 FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_threads=-1",
+             # HDF5 (NetCDF) file locks taken before the fork are held in no child: no lock waits
+             "HDF5_USE_FILE_LOCKING": "FALSE",
              # tests/conftest.py: hypothesis does not shrink a failing example (same verdict)
              "GEOILLUM_MUTANTS": "1"}
 
@@ -595,7 +597,8 @@ def read_doc() -> tuple[str, dict]:
     if k < 0:
         return EQ_DEFAULT, data
     rest = text[k + len(EQ_HEADING):]
-    m = re.search(r"^## ", rest, flags=re.M)
+    # the hand-written part ends at the next section or at the driver's own wording list
+    m = re.search(r"^(## |### Message wording)", rest, flags=re.M)
     return (EQ_HEADING + (rest[:m.start()] if m else rest)).rstrip() + "\n\n", data
 
 

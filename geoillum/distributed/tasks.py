@@ -247,7 +247,7 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
     stages = Stages()
     skipped_by = {}
     for i, tp, terrain, channels, skipped in _lit(spec, plan, eph, ch, todo, terrain_result, stages):
-        channels = _complete(channels, plan, tp, skipped, terrain.shape, list(tiles.layers))
+        channels = _complete(channels, plan, tp, terrain.shape, list(tiles.layers))
         with stages("write.tile"):
             stack.write("timestep", names[i], channels, _part_attrs(tp, list(tp.skipped) + list(skipped)))
         skipped_by[i] = list(skipped)
