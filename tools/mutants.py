@@ -709,7 +709,7 @@ Not mutated, and why:
   from compiled code (and each mutant would cost a recompile). Left as they are: all of
   `terrain/_sweep.py`, `_hull.py` and `_nearfield.py` (kernels only; also listed in
   `[tool.mutmut] do_not_mutate`), and the `@njit` kernels inside `normals.py` (`_normals_kernel`,
-  `_general`, `_fixup`, `_diff3`, `_combine`, `fast_atan2`, …) and `horizons.py`
+  `_general`, `_fixup`, `_diff3`, `_combine`, `_atan2_reduced`, …) and `horizons.py`
   (`shadow_from_horizons_kernel`, `shadow_from_two_planes`, `darken_from_two_planes`,
   `compare_kernel`, `sky_view_kernel`). The Python code around them (argument checks, spacing and
   frames, the sector loop, buffers, output assembly) is mutated; bugs inside the kernels are left

@@ -150,14 +150,6 @@ def _atan2_reduced(t, y, x):
     return -a if y < 0.0 else a
 
 
-@njit(cache=True, inline="always", fastmath=_FASTMATH, error_model="numpy")
-def fast_atan2(y, x):
-    """atan2(y, x) [rad] from :func:`_atan01` with octant selects (not NaN-safe)."""
-    mx = max(abs(x), abs(y))
-    mn = min(abs(x), abs(y))
-    return _atan2_reduced(mn / mx if mx > 0.0 else mn, y, x)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _fixup(z, dx, dy, i, j, ny, nx, method, gcol, grow):
     """Pass 2 for cell (i, j): nodata, degenerate spacing, edge or cut window."""
