@@ -88,7 +88,8 @@ FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_t
 # not exist (yet) is left out.  Every tests/test_*.py must be in some group or in NOT_RUN: the
 # driver warns about one that is in neither, so a new test file is not forgotten.
 T_TIME = ["tests/test_timescale.py", "tests/test_corrections.py", "tests/test_ephemeris_de421.py"]
-T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "tests/test_corrections.py",
+T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "tests/test_usno_functions.py",
+           "tests/test_corrections.py",
            "tests/test_point_hard_cases.py", "tests/test_apparent_altitude.py", "tests/test_continuity.py"]
 T_RASTER = ["tests/test_hard_cases.py", "tests/test_precision.py", "tests/test_independent_cells.py"]
 ROTATION = "tests/test_hard_cases.py::test_rotation_invariance"  #: normals and sector shadows, rotated
