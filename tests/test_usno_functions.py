@@ -56,9 +56,12 @@ def test_the_moon_is_lowered_by_its_parallax_before_refraction(h):
     assert usno.apparent_altitude_deg(h, body="moon") == pytest.approx(want, abs=1e-12)
 
 
-def test_a_geometric_altitude_out_of_range_names_the_argument():
+def test_an_altitude_out_of_range_names_the_argument():
     with pytest.raises(InputError, match="geometric_altitude_deg must be within"):
         usno.apparent_altitude_deg(95.0)
+    for model in ("janiczek1987", "urban2013"):
+        with pytest.raises(InputError, match="sun_altitude_deg must be within"):
+            usno.twilight_sky_lux(-95.0, model=model)
 
 
 # ------------------------------------------------------------------------------ the Moon's light
