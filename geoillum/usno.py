@@ -474,8 +474,9 @@ def moon_horizontal_lux(altitude_deg, phase_angle_deg, distance_km=None, *, clou
         log_e = _log_polynomial(MOON_LOG_POLYNOMIALS, h) - 8.68e-3 * a - 2.2e-9 * a**4
         if distance_km is not None:
             d = np.asarray(distance_km, dtype=np.float64)
-            if np.any(d <= 0):
-                raise InputError(f"distance_km must be > 0 (the Earth–Moon distance in km), got {distance_km!r}")
+            if np.any(~(d > EARTH_EQUATORIAL_RADIUS_KM)):  # the parallax asin(R/d) needs d > R (and NaN is no distance)
+                raise InputError(f"distance_km must be > {EARTH_EQUATORIAL_RADIUS_KM} (the Earth–Moon distance in km, "
+                                 f"beyond the Earth's radius, for the urban2013 parallax term), got {distance_km!r}")
             hp = np.degrees(np.arcsin(EARTH_EQUATORIAL_RADIUS_KM / d))
             log_e = log_e + 2.0 * np.log10(hp / URBAN2013_REFERENCE_PARALLAX_DEG)
         out = np.where(np.isnan(log_e), 0.0, 10.0 ** np.where(np.isnan(log_e), -np.inf, log_e))

@@ -89,9 +89,19 @@ def test_the_distance_scales_every_moon_term_by_its_inverse_square():
 @pytest.mark.parametrize("model", ["janiczek1987", "urban2013"])
 def test_a_distance_must_be_positive_and_is_named(model):
     for bad in (0.0, -1.0):
-        with pytest.raises(InputError, match="distance_km must be > 0"):
+        with pytest.raises(InputError, match="distance_km must be > "):
             usno.moon_horizontal_lux(30.0, 10.0, bad, model=model)
     assert np.isfinite(usno.moon_horizontal_lux(30.0, 10.0, 1.0e4, model=model))
+
+
+def test_the_supplement_parallax_needs_a_distance_beyond_the_earth_radius():
+    """urban2013's L3 = 2 log10(HP/0.951°) with HP = asin(6378.14 km / d): a distance inside
+    the Earth (or NaN) has no parallax and is refused by name, not turned into 0 lux."""
+    for bad in (0.5, 1.0, 5000.0, 6378.14, float("nan")):
+        with pytest.raises(InputError, match=r"distance_km must be > 6378\.14"):
+            usno.moon_horizontal_lux(30.0, 10.0, bad, model="urban2013")
+    assert usno.moon_horizontal_lux(30.0, 10.0, 6400.0, model="urban2013") > 0.0
+    assert usno.moon_horizontal_lux(30.0, 10.0, 0.5) > 0.0  # the Circular's inverse square takes any d > 0
 
 
 @pytest.mark.parametrize("model", ["janiczek1987", "urban2013"])
