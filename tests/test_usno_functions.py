@@ -217,3 +217,40 @@ def test_float32_inputs_are_computed_in_float64(name, fn, values):
         assert np.array_equal(got, want), (name, v, got, want)
     got, want = fn(v32), fn(v32.astype(np.float64))
     assert np.asarray(got).dtype == np.float64 and np.array_equal(got, want), name
+
+
+# ------------------------------------------------------------------------------ the Moon's phase laws
+def test_allen_s_table_is_extrapolated_past_its_last_node_along_its_last_step():
+    """Allen's phase law ends at 160°; beyond, the magnitude continues the table's last step
+    (150° → 160°) linearly, from the published rows (typed in tests/data), and is continuous
+    at 160°."""
+    from test_validated_models import ref
+
+    a, dm = np.array(ref.ALLEN_PHASE_LAW_DEG_DMAG).T
+    slope = (dm[-1] - dm[-2]) / (a[-1] - a[-2])
+    for x in (160.0, 161.0, 165.0, 170.0, 179.0, 180.0):
+        want = ref.ALLEN_FULL_MOON_V_MAG + dm[-1] + slope * (x - a[-1])
+        assert moonmag.moon_magnitude_v(x, model="allen1973") == pytest.approx(want, abs=1e-9), x
+    below = moonmag.moon_magnitude_v(a[-1] - 1e-9, model="allen1973")
+    assert abs(moonmag.moon_magnitude_v(a[-1] + 1e-9, model="allen1973") - below) < 1e-6
+
+
+@pytest.mark.parametrize("model", ["krisciunas1991", "allen1973"])
+def test_the_phase_laws_fold_the_phase_angle(model):
+    for a in (0.0, 3.0, 45.0, 150.0, 170.0, 180.0):
+        base = moonmag.moon_magnitude_v(a, model=model)
+        for same in (-a, 360.0 - a, a + 360.0, -a - 720.0):
+            assert moonmag.moon_magnitude_v(same, model=model) == pytest.approx(base, abs=1e-9), (model, a, same)
+
+
+def test_the_default_phase_law_is_krisciunas_schaefer():
+    for a in (0.0, 40.0, 120.0):
+        assert moonmag.moon_magnitude_v(a) == moonmag.moon_magnitude_v(a, model="krisciunas1991")
+
+
+def test_a_float32_phase_angle_is_computed_in_float64():
+    v32 = np.radians(ALT * 2.0).astype(np.float32)
+    for model in ("krisciunas1991", "allen1973"):
+        got = moonmag.moon_toa_illuminance_lux(v32, model=model)
+        want = moonmag.moon_toa_illuminance_lux(v32.astype(np.float64), model=model)
+        assert got.dtype == np.float64 and np.array_equal(got, want), model
