@@ -359,7 +359,7 @@ def twilight_sky_lux(sun_altitude_deg, *, cloud_divisor=1.0, model="janiczek1987
         inside = (h >= URBAN2013_TWILIGHT_END_DEG) & (h <= 0.0)
         e = 10.0 ** np.where(inside, log_e, 0.0) - URBAN2013_NIGHT_LUX
         return np.where(inside, np.maximum(e, 0.0), np.where(np.isnan(h), np.nan, 0.0)) / sk
-    return np.where(h <= 0.0, sun_sky_horizontal_lux(h, cloud_divisor=cloud_divisor), 0.0)
+    return np.where(h <= 0.0, sun_sky_horizontal_lux(h, cloud_divisor=cloud_divisor), np.where(np.isnan(h), np.nan, 0.0))
 
 
 # ---------------------------------------------------------------------------- Moon

@@ -127,6 +127,7 @@ def test_the_sky_condition_divides_every_term():
         (lambda c: usno.sun_direct_normal_lux(20.0, cloud_divisor=c)),
         (lambda c: usno.sun_sky_horizontal_lux(20.0, cloud_divisor=c)),
         (lambda c: usno.twilight_sky_lux(-4.0, cloud_divisor=c)),
+        (lambda c: usno.twilight_sky_lux(-4.0, cloud_divisor=c, model="urban2013")),
         (lambda c: usno.moon_direct_normal_lux(30.0, 20.0, cloud_divisor=c)),
         (lambda c: usno.moon_sky_horizontal_lux(30.0, 20.0, cloud_divisor=c)),
         (lambda c: usno.moon_horizontal_lux(30.0, 20.0, cloud_divisor=c)),
@@ -254,3 +255,16 @@ def test_a_float32_phase_angle_is_computed_in_float64():
         got = moonmag.moon_toa_illuminance_lux(v32, model=model)
         want = moonmag.moon_toa_illuminance_lux(v32.astype(np.float64), model=model)
         assert got.dtype == np.float64 and np.array_equal(got, want), model
+
+
+@pytest.mark.parametrize("model", ["janiczek1987", "urban2013"])
+def test_twilight_is_zero_with_the_sun_up_and_nodata_stays_nodata(model):
+    """twilight_sky_lux is the Sun's sky light while the Sun is down: 0 for h > 0 (by day the
+    sky term belongs to sun_horizontal_lux), positive just below 0°, NaN for NaN."""
+    h = np.array([0.01, 0.5, 1.0, 30.0])
+    assert np.all(usno.twilight_sky_lux(h, model=model) == 0.0)
+    assert usno.twilight_sky_lux(-0.5, model=model) > 1.0
+    out = usno.twilight_sky_lux(np.array([-3.0, np.nan, 5.0]), model=model)
+    assert out[0] > 0.0 and np.isnan(out[1]) and out[2] == 0.0
+    assert np.shape(usno.twilight_sky_lux(np.zeros((2, 3)) - 5.0, model=model)) == (2, 3)
+    assert np.shape(usno.sun_horizontal_lux(np.zeros((2, 3)) + 5.0, model="urban2013")) == (2, 3)
