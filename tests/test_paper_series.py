@@ -157,5 +157,4 @@ def test_algorithm3_gmst_matches_iau1982_over_four_millennia():
     jd = 2451545.0 + 36525.0 * t
     ref = np.degrees(erfa.gmst82(2400000.5, jd - 2400000.5))
     err = np.abs((gmst_deg(jd) - ref + 180.0) % 360.0 - 180.0)
-    assert err.max() <= 5e-6, err.max()
-    assert (20.0 ** 3) / 38710000.0 > 40 * 5e-6  # the T³ term is far above the tolerance there
+    assert err.max() <= 5e-6, err.max()  # the T³ term there, 20³/38 710 000 = 2.1e-4°, is 40× this

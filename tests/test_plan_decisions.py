@@ -178,25 +178,49 @@ def test_starlight_in_fog_at_night_is_kept_however_faint():
         assert "stars" in tp.sources and tp.negligible == frozenset(), tp.describe()
 
 
-def test_starlight_bound_is_the_most_a_cell_gets():
-    """The bound used against the floor: Eq. 14 at the zenith (cos θ ≤ 1), or the whole airglow."""
-    from geoillum import chain, nightsky
+def _stars_lux_from_the_engine(scene, z):
+    """The engine's own ``stars.lux`` on a 10 m UTM tile of elevations ``z`` at midnight [lux]."""
+    from geoillum.engine import Stages, light_timestep
+    from geoillum.job import prepare_terrain
 
-    paper = resolve_scene("planning", {"stars.model": "undeger2009"})
-    zenith = chain.stars_light(paper, (), chain.extinction_coefficient(paper))
-    assert plan_mod._stars_bound_lux(paper) == pytest.approx(float(np.max(zenith.normal_lux)), rel=1e-12)
-    assert 1e-4 < plan_mod._stars_bound_lux(paper) < 1e-2  # starlight: ~1e-3 lx (the paper's Eq. 14)
-    glow = resolve_scene("planning", {"stars.model": "airglow"})
-    assert plan_mod._stars_bound_lux(glow) == pytest.approx(float(nightsky.night_background_horizontal_lux()),
-                                                            rel=1e-12)
+    dem = make_dem(z, west_deg=440_000.0, north_deg=5_100_000.0, dx_deg=10.0, dy_deg=10.0, crs="EPSG:32632",
+                   source="stars")
+    geom = cell_geometry(dem)
+    tp = _plan(scene, MIDNIGHT, dem=dem).timesteps[0]
+    assert "stars" in tp.sources, tp.describe()
+    terrain = prepare_terrain(dem, scene, Stages(), geometry=geom)
+    eph = compute_ephemeris(np.array([MIDNIGHT]), delta_t=scene["delta_t"]).at(0)
+    return np.asarray(light_timestep(terrain, scene, eph, tp, Stages())[0]["stars.lux"], dtype=np.float64)
+
+
+FLAT = np.zeros((8, 8))
+SLOPES = np.cumsum(np.full((8, 8), 7.0), axis=1)  #: a 35° slope, and a 600 m cliff beside it
+SLOPES[:, 5:] += 600.0
+
+
+@pytest.mark.parametrize("stars_model", ["undeger2009", "airglow"])
+def test_starlight_bound_is_the_most_a_cell_gets(stars_model):
+    """The bound used against the floor: no cell of the engine's ``stars.lux`` exceeds it, and a
+    flat cell (cos θ = 1, the whole sky) reaches it (to float32 rounding)."""
+    scene = resolve_scene("planning", {"stars.model": stars_model, "terrain.shadows": False,
+                                       "terrain.sky_view": False, "twilight.enabled": False})
+    bound = plan_mod._stars_bound_lux(scene)
+    flat, slopes = _stars_lux_from_the_engine(scene, FLAT), _stars_lux_from_the_engine(scene, SLOPES)
+    assert float(np.max(slopes)) <= bound * (1 + 1e-6) and float(np.max(flat)) <= bound * (1 + 1e-6)
+    assert float(np.min(flat)) == pytest.approx(bound, rel=1e-6)
+    assert 1e-4 < bound < 1e-2  # starlight, or the airglow background: ~1e-3 lx
 
 
 def test_the_night_floor_is_half_the_airglow_and_only_for_a_diffuse_background():
-    from geoillum import nightsky
-
-    bg = float(nightsky.night_background_horizontal_lux())
-    glow = resolve_scene("planning", {"stars.model": "airglow", "terrain.sky_view": False})
-    assert plan_mod._night_floor_lux(glow) == pytest.approx(0.5 * bg, rel=1e-12) and bg > 0.0
+    """With the airglow background (diffuse) and no sky-view weighting, the floor is half what a
+    flat cell gets from the engine, and no cell of a tile with a slope and a cliff gets less; the
+    paper's zenith starlight, the sky view or no stars give no floor."""
+    glow = resolve_scene("planning", {"stars.model": "airglow", "terrain.sky_view": False,
+                                      "terrain.shadows": False, "twilight.enabled": False})
+    floor = plan_mod._night_floor_lux(glow)
+    flat = _stars_lux_from_the_engine(glow, FLAT)
+    assert floor == pytest.approx(0.5 * float(np.min(flat)), rel=1e-6) and floor > 0.0
+    assert floor <= float(np.min(_stars_lux_from_the_engine(glow, SLOPES)))
     for opts in ({"stars.model": "undeger2009"}, {"stars.model": "airglow", "terrain.sky_view": True},
                  {"stars.model": "airglow", "stars.enabled": False}):
         assert plan_mod._night_floor_lux(resolve_scene("planning", {"terrain.sky_view": False, **opts})) == 0.0

@@ -79,8 +79,6 @@ ALSO_COPY = ["configs", "docs", "bench", "README.md", "CONTRIBUTING.md"]
 #: workqueue layer is fork-safe, and exr_threads=-1 has OpenEXR work in the calling thread; neither
 #: changes a result.
 FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_threads=-1",
-             # HDF5 (NetCDF) file locks taken before the fork are held in no child: no lock waits
-             "HDF5_USE_FILE_LOCKING": "FALSE",
              # tests/conftest.py: hypothesis does not shrink a failing example (same verdict)
              "GEOILLUM_MUTANTS": "1"}
 
