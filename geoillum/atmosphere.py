@@ -20,8 +20,12 @@ SKY_EXTINCTION = {"clear": 0.21, "partly-cloudy": 0.80}
 AIRMASS_BELOW_HORIZON = 500.0  #: Eq. 18, for altitudes ≤ −1° [-]
 
 
-def extinction_coefficient_simple(sky="clear"):
-    """Extinction coefficient C of the simple model (Table 1) [-]."""
+def extinction_coefficient_simple(sky):
+    """Extinction coefficient C of the simple model (Table 1) [-].
+
+    sky : str — the sky condition, one of Table 1's rows (``SKY_EXTINCTION``); no default: a
+    scene always names it (``atmosphere.sky``)
+    """
     try:
         return SKY_EXTINCTION[sky]
     except KeyError:

@@ -22,11 +22,9 @@ ZENITH_ENU = np.array([0.0, 0.0, 1.0])
 class SourceLight:
     """One direct source after the atmosphere."""
 
-    name: str
     extraterrestrial_lux: np.ndarray  #: E above the atmosphere, normal to the rays [lux]
     normal_lux: np.ndarray  #: E_DN at the ground (Eq. 15); 0 when below the horizon [lux]
-    enu: np.ndarray  #: unit vector toward the source, (3, ...) [-]
-    altitude_deg: np.ndarray  #: apparent altitude [deg]
+    enu: np.ndarray  #: unit vector toward the source, (3, ...) [-] (its altitude: the SourceDirection's)
 
     @property
     def horizontal_lux(self):
@@ -56,11 +54,11 @@ def sun_light(scene: Scene, eph: Ephemeris, d: SourceDirection, c) -> SourceLigh
         e_dn = np.where(alt > 0, usno.sun_direct_normal_lux(alt), 0.0)
         e_toa = np.broadcast_to(sources.sun_extraterrestrial_lux(
             eph.day_of_year, model=scene["sun.distance"], distance_au=eph.sun_distance_au), np.shape(alt))
-        return SourceLight("sun", e_toa, e_dn, d.enu, alt)
+        return SourceLight(e_toa, e_dn, d.enu)
     e_toa = sources.sun_extraterrestrial_lux(eph.day_of_year, model=scene["sun.distance"],
                                              distance_au=eph.sun_distance_au)  # Eq. 9 / 10
     e_toa = np.broadcast_to(e_toa, np.shape(alt))
-    return SourceLight("sun", e_toa, _through_atmosphere(scene, e_toa, alt, c, d.enu[2]), d.enu, alt)
+    return SourceLight(e_toa, _through_atmosphere(scene, e_toa, alt, c, d.enu[2]), d.enu)
 
 
 def moon_extraterrestrial_lux(scene: Scene, eph: Ephemeris, distance_km):
@@ -83,9 +81,9 @@ def moon_light(scene: Scene, eph: Ephemeris, d: SourceDirection, c) -> SourceLig
         # Circular 171 applies its own lunar parallax: it wants the geocentric distance
         e_dn = np.where(alt > 0, usno.moon_direct_normal_lux(alt, phase_deg, eph.moon_distance_km), 0.0)
         e_toa = usno.moon_extraterrestrial_lux(phase_deg, eph.moon_distance_km)
-        return SourceLight("moon", np.broadcast_to(e_toa, np.shape(alt)), e_dn, d.enu, alt)
+        return SourceLight(np.broadcast_to(e_toa, np.shape(alt)), e_dn, d.enu)
     e_toa = np.broadcast_to(moon_extraterrestrial_lux(scene, eph, d.distance_km), np.shape(alt))
-    return SourceLight("moon", e_toa, _through_atmosphere(scene, e_toa, alt, c, d.enu[2]), d.enu, alt)
+    return SourceLight(e_toa, _through_atmosphere(scene, e_toa, alt, c, d.enu[2]), d.enu)
 
 
 def stars_light(scene: Scene, shape, c) -> SourceLight:
@@ -93,7 +91,7 @@ def stars_light(scene: Scene, shape, c) -> SourceLight:
     e_toa = np.full(shape, sources.stars_extraterrestrial_lux())
     alt = np.full(shape, 90.0)
     enu = np.broadcast_to(ZENITH_ENU.reshape((3,) + (1,) * len(shape)), (3,) + tuple(shape))
-    return SourceLight("stars", e_toa, _through_atmosphere(scene, e_toa, alt, c), enu, alt)
+    return SourceLight(e_toa, _through_atmosphere(scene, e_toa, alt, c), enu)
 
 
 def sky_horizontal_lux(scene: Scene, eph: Ephemeris, source: str, altitude_deg) -> np.ndarray:

@@ -86,7 +86,8 @@ FORK_SAFE = {"NUMBA_THREADING_LAYER": "workqueue", "OPENIMAGEIO_OPTIONS": "exr_t
 # not exist (yet) is left out.  Every tests/test_*.py must be in some group or in NOT_RUN: the
 # driver warns about one that is in neither, so a new test file is not forgotten.
 T_TIME = ["tests/test_timescale.py", "tests/test_corrections.py", "tests/test_ephemeris_de421.py"]
-T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "tests/test_usno_functions.py",
+T_LIGHT = ["tests/test_photometry_paper.py", "tests/test_validated_models.py", "tests/test_usno_functions.py", "tests/test_light_rules.py",
+           "tests/test_chain_wiring.py",
            "tests/test_corrections.py",
            "tests/test_point_hard_cases.py", "tests/test_apparent_altitude.py", "tests/test_continuity.py"]
 T_RASTER = ["tests/test_hard_cases.py", "tests/test_precision.py", "tests/test_independent_cells.py"]
@@ -123,6 +124,9 @@ class Group:
     functions: dict | None = None  #: {module path: [function names]} restricting a module
     deselect: tuple[str, ...] = ()  #: test ids left out of the group's tests
     exclude: tuple[str, ...] = ()  #: functions not mutated (``Class.method`` for a method)
+    #: mutmut's ``process_isolation`` for the group: None keeps mutmut's ``fork`` (workers forked
+    #: from the process that ran the tests); ``forkserver`` for tests that are not fork-safe
+    isolation: str | None = None
 
     @property
     def selection(self) -> list[str]:
@@ -131,8 +135,8 @@ class Group:
         return files + [a for t in self.deselect for a in ("--deselect", t)]
 
 
-def _g(modules, tests, functions=None, deselect=(), exclude=()) -> Group:
-    return Group(tuple(modules), tuple(dict.fromkeys(tests)), functions, tuple(deselect), tuple(exclude))
+def _g(modules, tests, functions=None, deselect=(), exclude=(), isolation=None) -> Group:
+    return Group(tuple(modules), tuple(dict.fromkeys(tests)), functions, tuple(deselect), tuple(exclude), isolation)
 
 
 #: text for people, not results: the dry-run plan description and the stage-timing table
@@ -166,8 +170,11 @@ GROUPS: dict[str, Group] = {
     "shadows": _g(["geoillum/terrain/horizons.py", "geoillum/terrain/shadows.py"],
                   ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_synthetic_terrain.py", ROTATION],
                   deselect=RAY_MARCH_LOW_SUN),
+    # forkserver: the NetCDF tests leave HDF5 (netCDF4) open in the process that ran them, and a
+    # worker forked from it could hang in HDF5's locks when a mutant failed a NetCDF test (21
+    # "timeouts" with fork); the fork server forks every worker from a process that only collected
     "georef": _g(["geoillum/io/georef.py"], ["tests/test_io_exr.py", "tests/test_io_gis.py",
-                                             "tests/test_resume_parts.py"]),
+                                             "tests/test_resume_parts.py"], isolation="forkserver"),
 }
 
 
@@ -275,6 +282,8 @@ def group_pyproject(group: Group) -> str:
     conf["only_mutate"] = list(group.modules)
     conf["pytest_add_cli_args_test_selection"] = group.selection
     conf["also_copy"] = list(conf.get("also_copy", [])) + ALSO_COPY
+    if group.isolation:
+        conf["process_isolation"] = group.isolation
     body = "".join(f"{k} = {_toml(v)}\n" for k, v in conf.items())
     return (_without_table(text, "[tool.mutmut]").rstrip()
             + "\n\n# written by tools/mutants.py for this group\n[tool.mutmut]\n" + body)
@@ -471,7 +480,7 @@ def baseline_failures(work: pathlib.Path, group: Group, extra: list[str]) -> lis
 
 
 def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_children: int,
-              resume: bool = False) -> dict:
+              resume: bool = False, known_equivalent: frozenset = frozenset()) -> dict:
     """Run mutmut on ``modules`` of a group.  In a folder with earlier results, only the mutants that
     were not killed are run again (only those never checked with ``resume``), and then those
     mutmut has not checked (new or changed code, or a run cut short); ``fresh`` starts over."""
@@ -484,7 +493,11 @@ def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_c
 
     t0 = time.perf_counter()
     before = scoped(statuses(work))
-    todo = sorted(k for k, v in before.items() if (v == "not checked" if resume else v not in KILLED))
+    todo = sorted(k for k, v in before.items() if (v == "not checked" if resume else v not in KILLED)
+                  and not (k in known_equivalent and v != "not checked"))
+    if known_equivalent & set(before):
+        print(f"[{name}] {len([k for k in before if k in known_equivalent])} named equivalents keep their "
+              "verdict (not tested again)", flush=True)
     names = todo or sorted(before)[:1] or patterns(group, modules)  # (one name regenerates the mutants)
     broken: list[str] = []
     checked_baseline = False
@@ -917,6 +930,10 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true",
                     help="in folders with earlier results, test only the mutants never checked (a run cut "
                          "short); by default the survivors are tested again too")
+    ap.add_argument("--keep-equivalents", action="store_true",
+                    help="on a re-run, leave the mutants named in docs/mutation.md as equivalent with their "
+                         "stored verdict instead of testing them again (each costs its tests' full time); "
+                         "a mutant of edited code is tested again all the same")
     ap.add_argument("--report", action="store_true", help="only re-render docs/mutation.md from its stored data")
     ap.add_argument("--no-doc", action="store_true", help="leave docs/mutation.md as it is")
     ap.add_argument("--list", action="store_true", help="print the groups, their modules and test files")
@@ -972,7 +989,8 @@ def main(argv=None) -> int:
     for name, modules in chosen.items():
         try:
             res = run_group(name, GROUPS[name], modules, fresh=a.fresh, max_children=a.max_children,
-                            resume=a.resume)
+                            resume=a.resume,
+                            known_equivalent=frozenset(equivalents(section)) if a.keep_equivalents else frozenset())
         except GroupFailed as e:
             print(e, file=sys.stderr, flush=True)
             failed.append(name)
