@@ -109,6 +109,8 @@ def sky_horizontal_lux(scene: Scene, eph: Ephemeris, source: str, altitude_deg) 
         model = "janiczek1987" if scene["twilight.model"] == "circular171" else "urban2013"
         day = usno.sun_sky_horizontal_lux(np.maximum(alt, 0.0))
         return np.where(alt > 0, day, usno.twilight_sky_lux(alt, model=model))
+    if source != "moon":
+        raise ValueError(f"source must be 'sun' or 'moon', got {source!r}")
     return usno.moon_sky_horizontal_lux(alt, np.degrees(eph.phase_angle_rad), eph.moon_distance_km)
 
 

@@ -10,7 +10,10 @@ published function evaluated at the right inputs, found independently:
   own parallax), taken from the ephemeris alone (`compute_ephemeris`, checked against DE421 in
   test_ephemeris_de421.py), not the topocentric distance the paper's Moon takes;
 * a magnitude-law Moon (``krisciunas1991``, ``allen1973``) is the named law at the phase
-  angle and the topocentric distance.
+  angle and the topocentric distance;
+* no direct light at or below the horizon whatever the air-mass model (MODEL-NOTES, Eq. 16);
+* the sky terms (``sun.sky``, ``moon.sky``) are the Circular's and the twilight law's, at the
+  apparent altitudes, under their own keys.
 
 The functions themselves are checked against the Circular's tables in test_validated_models.py;
 this file checks that the chain hands them the right arguments.
@@ -20,9 +23,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import moonmag, usno
-from geoillum.ephemeris import compute_ephemeris
+from geoillum import atmosphere, chain, moonmag, usno
+from geoillum.ephemeris import compute_ephemeris, source_direction
 from geoillum.point import illuminate_point
+from geoillum.scene import resolve_scene
 from geoillum.timescale import datetime64_to_jd
 
 LAT, LON = 36.6, -84.2  #: the builtin DEM's place
@@ -89,3 +93,55 @@ def test_a_magnitude_law_moon_takes_the_named_law_at_the_topocentric_distance(mo
     np.testing.assert_allclose(ds["moon.extraterrestrial_lux"].values, want, rtol=1e-12)
     other = "allen1973" if model == "krisciunas1991" else "krisciunas1991"
     assert np.max(np.abs(moonmag.moon_toa_illuminance_lux(phase, topo, model=other) / want - 1.0)) > 1e-2
+
+
+# ------------------------------------------------------------------------------ Eq. 15 at the horizon
+@pytest.mark.parametrize("airmass", ["eq16", "kasten1966", "kastenyoung1989"])
+def test_no_direct_light_at_or_below_the_horizon_whatever_the_air_mass(airmass):
+    """MODEL-NOTES, Eq. 16: a source at or below the horizon contributes 0. Kasten's air masses
+    are finite there (38 at 0°, 500 below −1°), so the chain itself must give the 0; just above
+    the horizon the light is Eq. 15 with the model's air mass."""
+    scene = resolve_scene("undeger2009", {"atmosphere.airmass": airmass})
+    c = chain.extinction_coefficient(scene)
+    alt = np.array([-5.0, -1.0, -0.5, 0.0, 0.5, 0.9, 3.0])
+    e_toa = np.full(alt.shape, 1.0e5)
+    got = chain._through_atmosphere(scene, e_toa, alt, c)
+    assert np.all(got[alt <= 0] == 0.0), airmass
+    up = alt > 0
+    want = 1.0e5 * np.exp(-c * atmosphere.airmass(alt[up], model=airmass))
+    np.testing.assert_allclose(got[up], want, rtol=1e-12)
+    assert np.all(got[up] > 0)
+
+
+# ------------------------------------------------------------------------------ sky light
+def _directions(jd, options):
+    scene = resolve_scene("planning", options)
+    eph = compute_ephemeris(np.asarray(jd))
+    lat, lon = np.full(jd.shape, LAT), np.full(jd.shape, LON)
+    sun = source_direction(eph, "sun", lat, lon, refraction=scene["refraction"])
+    moon = source_direction(eph, "moon", lat, lon, parallax=True, refraction=scene["refraction"])
+    return scene, eph, sun, moon
+
+
+@pytest.mark.parametrize("twilight, law", [("circular171", "janiczek1987"), ("urban2013", "urban2013")])
+def test_the_sky_terms_are_the_circular_s_at_the_apparent_altitudes(twilight, law):
+    """sun.sky: Circular 171's day sky while the Sun is up, the scene's twilight law below; moon.sky:
+    the Circular's Moon sky term at the phase angle and the geocentric distance."""
+    jd = datetime64_to_jd(TIMES)
+    scene, eph, sun, moon = _directions(jd, {"twilight.enabled": True, "twilight.model": twilight})
+    out = chain.diffuse_horizontal(scene, eph, sun, moon, jd.shape)
+    h = sun.altitude_deg
+    want_sun = np.where(h > 0, usno.sun_sky_horizontal_lux(np.maximum(h, 0.0)), usno.twilight_sky_lux(h, model=law))
+    np.testing.assert_allclose(out["sun.sky"], want_sun, rtol=1e-12, atol=0)
+    want_moon = usno.moon_sky_horizontal_lux(moon.altitude_deg, np.degrees(eph.phase_angle_rad), eph.moon_distance_km)
+    np.testing.assert_allclose(out["moon.sky"], want_moon, rtol=1e-12, atol=0)
+    assert np.any(want_moon > 0) and np.any((h < 0) & (want_sun > 0)) and np.any(h > 0)
+    only_moon = chain.diffuse_horizontal(scene, eph, None, moon, jd.shape)
+    assert set(only_moon) == {"moon.sky", "stars.background"}
+
+
+def test_a_sky_term_of_another_source_is_refused():
+    jd = datetime64_to_jd(TIMES[:3])
+    scene, eph, sun, _ = _directions(jd, {"twilight.enabled": True})
+    with pytest.raises(ValueError, match="source must be 'sun' or 'moon'"):
+        chain.sky_horizontal_lux(scene, eph, "stars", sun.altitude_deg)

@@ -181,3 +181,85 @@ def test_the_circular_s_phase_is_folded_just_past_180_degrees(x):
     assert usno.moon_toa_normal_lux(180.0 + x) == pytest.approx(usno.moon_toa_normal_lux(180.0 - x), rel=1e-12,
                                                                 abs=1e-300)
     assert usno.moon_toa_normal_lux(180.0 - x) > 0.0
+
+
+# ------------------------------------------------------------------------------ air mass and Eq. 15
+def _kasten1966_zenith(z_deg):
+    """Kasten (1966) as published, in the zenith angle z [deg]: 1/(cos z + 0.15 (93.885 − z)^−1.253)."""
+    return 1.0 / (math.cos(math.radians(z_deg)) + 0.15 * (93.885 - z_deg) ** -1.253)
+
+
+def _kasten_young_1989_zenith(z_deg):
+    """Kasten & Young (1989), Appl. Opt. 28, 4735: 1/(cos z + 0.50572 (96.07995 − z)^−1.6364)."""
+    return 1.0 / (math.cos(math.radians(z_deg)) + 0.50572 * (96.07995 - z_deg) ** -1.6364)
+
+
+@pytest.mark.parametrize("model, published", [("kasten1966", _kasten1966_zenith),
+                                              ("kastenyoung1989", _kasten_young_1989_zenith)])
+def test_the_air_mass_formulas_as_published(model, published):
+    """Eq. 18 (Kasten 1966, MODEL-NOTES: the additive term in degrees) and Kasten & Young 1989,
+    for α > −1°; 500 at and below −1° (Eq. 18's rule for both)."""
+    for alt in (90.0, 60.0, 30.0, 10.0, 5.0, 2.0, 0.5, 0.0, -0.5, -0.99):
+        assert atmosphere.airmass(alt, model=model) == pytest.approx(published(90.0 - alt), rel=1e-12), (model, alt)
+    for alt in (-1.0, -1.5, -5.0, -90.0):
+        assert atmosphere.airmass(alt, model=model) == 500.0, (model, alt)
+
+
+def test_kasten_and_young_at_the_horizon_is_their_published_38():
+    """Kasten & Young 1989: an air mass of 37.92 at the horizon (z = 90°)."""
+    assert atmosphere.airmass(0.0, model="kastenyoung1989") == pytest.approx(37.92, abs=0.005)
+
+
+def test_the_default_air_mass_is_the_paper_s_eq_16():
+    for alt in (1.0, 30.0, 90.0):
+        assert atmosphere.airmass(alt) == 1.0 / math.sin(math.radians(alt))
+    with pytest.raises(ValueError, match="unknown air-mass model 'eq17'; choose 'eq16', 'kasten1966' or"):
+        atmosphere.airmass(10.0, model="eq17")
+
+
+@pytest.mark.parametrize("model", ["eq16", "kasten1966", "kastenyoung1989"])
+def test_float32_air_masses_stay_float32(model):
+    """Per-cell float32 altitudes (and their float32 sines) give float32 air masses, and float32
+    transmissions: the engine's per-cell arrays keep their precision and halve their memory."""
+    alt = np.array([-3.0, -1.0, 0.0, 0.5, 5.0, 45.0, 90.0], dtype=np.float32)
+    sin = np.sin(np.radians(alt))
+    for m in (atmosphere.airmass(alt, model=model), atmosphere.airmass(alt, model=model, sin_altitude=sin),
+              atmosphere.airmass(alt, model=model, sin_altitude=sin.astype(np.float64))):
+        assert m.dtype == np.float32, model
+    np.testing.assert_allclose(atmosphere.airmass(alt, model=model),
+                               atmosphere.airmass(alt.astype(np.float64), model=model), rtol=1e-5)
+    m = atmosphere.airmass(alt, model=model)
+    assert atmosphere.transmitted(128000.0, extinction_coefficient=0.21, airmass=m).dtype == np.float32
+    assert atmosphere.transmitted(np.float64(128000.0), extinction_coefficient=0.21, airmass=m).dtype == np.float32
+
+
+def test_an_extraterrestrial_array_is_computed_in_float64():
+    e32 = np.array([1.0e5, 1.27e5, 0.17], dtype=np.float32)
+    m = np.array([1.0, 2.0, 3.0], dtype=np.float32)
+    got = atmosphere.transmitted(e32, extinction_coefficient=0.21, airmass=m)
+    want = atmosphere.transmitted(e32.astype(np.float64), extinction_coefficient=0.21, airmass=m)
+    assert got.dtype == np.float64 and np.array_equal(got, want)
+    np.testing.assert_allclose(want, e32.astype(np.float64) * np.exp(-0.21 * m), rtol=1e-7)  # Eq. 15
+
+
+# ------------------------------------------------------------------------------ Eq. 9, Eq. 10, 1/τ²
+def test_the_inverse_square_sun_is_the_solar_constant_over_the_distance_squared():
+    for tau in (0.98329, 1.0, 1.01671):
+        assert sources.sun_extraterrestrial_lux(model="inverse_square", distance_au=tau) == pytest.approx(
+            sources.SOLAR_ILLUMINANCE_CONSTANT_LUX / tau ** 2, rel=1e-15)
+    tau32 = np.array([0.98329, 1.01671], dtype=np.float32)
+    got = sources.sun_extraterrestrial_lux(model="inverse_square", distance_au=tau32)
+    assert got.dtype == np.float64 and np.array_equal(
+        got, sources.sun_extraterrestrial_lux(model="inverse_square", distance_au=tau32.astype(np.float64)))
+
+
+def test_the_default_sun_distance_law_is_the_paper_s_eq_9():
+    n = np.array([1.0, 3.0, 94.5, 185.0, 300.25])
+    assert np.array_equal(sources.sun_extraterrestrial_lux(n), sources.sun_extraterrestrial_lux(n, model="eq9"))
+    n32 = n.astype(np.float32)
+    for model in ("eq9", "eq10"):
+        got = sources.sun_extraterrestrial_lux(n32, model=model)
+        assert got.dtype == np.float64 and np.array_equal(got, sources.sun_extraterrestrial_lux(
+            n32.astype(np.float64), model=model)), model
+    with pytest.raises(ValueError, match="unknown sun.distance model 'eq11'; choose 'eq9', 'eq10' or 'inverse_square'"):
+        sources.sun_extraterrestrial_lux(10.0, model="eq11")
