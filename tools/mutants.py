@@ -163,7 +163,8 @@ GROUPS: dict[str, Group] = {
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
     # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
     "geometry": _g(["geoillum/terrain/geometry.py"],
-                   ["tests/test_terrain_geometry.py", "tests/test_terrain_readers.py", "tests/test_synthetic_terrain.py",
+                   ["tests/test_terrain_geometry.py", "tests/test_geometry_rules.py", "tests/test_terrain_readers.py",
+                    "tests/test_synthetic_terrain.py",
                     "tests/test_terrain_normals.py"]),
     "normals": _g(["geoillum/terrain/normals.py"],
                   ["tests/test_terrain_normals.py", "tests/test_synthetic_terrain.py", ROTATION]),

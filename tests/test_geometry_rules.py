@@ -1,0 +1,108 @@
+"""Terrain geometry helpers against outside formulas (issue 13's mutation survivors):
+
+* ``_bilinear`` (projection factors of a large projected grid, from coarse nodes) is bilinear
+  interpolation on the node lattice, as scipy's ``RegularGridInterpolator`` computes it, with
+  irregular node spacings, first and last cells, and a single node row or column;
+* ``_linear_interp_error`` (when the geodesic spacing keeps its few exact rows) is the
+  classical bound h²/8·max|y''|, exact for a quadratic on any spacing;
+* ``curvature_drop_m`` is √(R² + d²) − R with Euler's radius of the WGS84 ellipsoid in the
+  line's direction (M and N written out here), at the equator by default.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from geoillum.terrain import geometry
+
+scipy_interpolate = pytest.importorskip("scipy.interpolate")
+
+
+def _scipy_bilinear(coarse, rows, cols, ny, nx):
+    f = scipy_interpolate.RegularGridInterpolator((rows.astype(float), cols.astype(float)), coarse, method="linear")
+    rr, cc = np.meshgrid(np.arange(ny, dtype=float), np.arange(nx, dtype=float), indexing="ij")
+    return f(np.stack([rr.ravel(), cc.ravel()], axis=-1)).reshape(ny, nx)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bilinear_from_coarse_nodes_is_scipy_s_bilinear(seed):
+    rng = np.random.default_rng(seed)
+    ny, nx = int(rng.integers(5, 40)), int(rng.integers(5, 40))
+    # nodes always include the first and the last row/column (as projection_factors picks them)
+    rows = np.unique(np.r_[0, rng.choice(np.arange(1, ny - 1), size=int(rng.integers(1, ny - 2)), replace=False),
+                           ny - 1])
+    cols = np.unique(np.r_[0, rng.choice(np.arange(1, nx - 1), size=int(rng.integers(1, nx - 2)), replace=False),
+                           nx - 1])
+    coarse = rng.normal(size=(rows.size, cols.size)) * 10.0
+    got = geometry._bilinear(coarse, rows, cols, ny, nx)
+    np.testing.assert_allclose(got, _scipy_bilinear(coarse, rows, cols, ny, nx), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(got[np.ix_(rows, cols)], coarse)  # the nodes themselves
+
+
+def test_bilinear_with_one_node_row_or_column_is_constant_along_it():
+    rng = np.random.default_rng(7)
+    cols = np.array([0, 3, 9])
+    line = rng.normal(size=(1, 3))
+    got = geometry._bilinear(line, np.array([0]), cols, 4, 10)
+    assert got.shape == (4, 10)
+    want = np.interp(np.arange(10), cols, line[0])
+    np.testing.assert_allclose(got, np.broadcast_to(want, (4, 10)), atol=1e-12)
+    rows = np.array([0, 2, 5])
+    col = rng.normal(size=(3, 1))
+    got = geometry._bilinear(col, rows, np.array([0]), 6, 3)
+    np.testing.assert_allclose(got, np.broadcast_to(np.interp(np.arange(6), rows, col[:, 0])[:, None], (6, 3)),
+                               atol=1e-12)
+
+
+def test_the_linear_interpolation_error_bound_is_h2_over_8_times_y2():
+    """For y = a·x² the second divided differences are 2a on any spacing, so the estimate is
+    exactly |a|·h_max²/4; with several curves it is the largest."""
+    x = np.array([0.0, 0.5, 1.7, 2.0, 3.5, 3.6, 5.0])
+    h_max = 1.5
+    for a in (1.0, -3.0, 0.25):
+        assert geometry._linear_interp_error(x, a * x ** 2) == pytest.approx(abs(a) * h_max ** 2 / 4.0, rel=1e-12)
+    assert geometry._linear_interp_error(x, 1.0 * x ** 2, -3.0 * x ** 2, 2.0 * x + 1.0) == pytest.approx(
+        3.0 * h_max ** 2 / 4.0, rel=1e-12)
+    assert geometry._linear_interp_error(x, 2.0 * x + 1.0) == pytest.approx(0.0, abs=1e-12)  # a line: no error
+    # and it bounds the true error of linear interpolation of a smooth curve
+    xs = np.linspace(0.0, 5.0, 2001)
+    for nodes in (x, np.linspace(0.0, 5.0, 9)):
+        true = np.max(np.abs(np.interp(xs, nodes, np.sin(nodes)) - np.sin(xs)))
+        assert true <= geometry._linear_interp_error(nodes, np.sin(nodes)) * 1.5
+
+
+A, F = 6378137.0, 1 / 298.257223563  #: WGS84
+
+
+def _euler_radius(lat_deg, az_deg):
+    e2 = F * (2 - F)
+    s2 = math.sin(math.radians(lat_deg)) ** 2
+    m = A * (1 - e2) / (1 - e2 * s2) ** 1.5
+    n = A / math.sqrt(1 - e2 * s2)
+    if az_deg is None:
+        return math.sqrt(m * n)
+    return 1.0 / (math.cos(math.radians(az_deg)) ** 2 / m + math.sin(math.radians(az_deg)) ** 2 / n)
+
+
+@pytest.mark.parametrize("lat, az", [(0.0, None), (0.0, 0.0), (45.0, 30.0), (60.0, 90.0), (-70.0, 0.0),
+                                     (89.0, 135.0)])
+def test_the_curvature_drop_uses_euler_s_radius_in_the_line_s_direction(lat, az):
+    for d in (1.0e3, 2.0e4, 1.5e5):
+        r = _euler_radius(lat, az)
+        want = math.hypot(r, d) - r
+        assert geometry.curvature_drop_m(d, lat_deg=lat, azimuth_deg=az) == pytest.approx(want, rel=1e-12)
+        k = 0.13
+        r_eff = r / (1 - k)
+        assert geometry.curvature_drop_m(d, lat_deg=lat, azimuth_deg=az, refraction_coefficient=k) == \
+            pytest.approx(math.hypot(r_eff, d) - r_eff, rel=1e-12)
+
+
+def test_the_curvature_drop_defaults_to_the_equator_s_mean_radius():
+    d = 5.0e4
+    r = _euler_radius(0.0, None)
+    assert geometry.curvature_drop_m(d) == pytest.approx(math.hypot(r, d) - r, rel=1e-12)
+    # directions differ enough at 60 deg for the azimuth to matter (M < N there)
+    assert geometry.curvature_drop_m(d, lat_deg=60.0, azimuth_deg=0.0) > \
+        geometry.curvature_drop_m(d, lat_deg=60.0, azimuth_deg=90.0) * 1.001
