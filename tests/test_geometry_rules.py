@@ -106,3 +106,55 @@ def test_the_curvature_drop_defaults_to_the_equator_s_mean_radius():
     # directions differ enough at 60 deg for the azimuth to matter (M < N there)
     assert geometry.curvature_drop_m(d, lat_deg=60.0, azimuth_deg=0.0) > \
         geometry.curvature_drop_m(d, lat_deg=60.0, azimuth_deg=90.0) * 1.001
+
+
+# ------------------------------------------------------------------------------ geodesic row spacing
+def _geographiclib_rows(lat, dlon, dlat, a, f):
+    """Per row, straight from GeographicLib: the geodesic between two cell centres one column
+    apart along the row, and the meridian arc between the row's edges (lat ± dlat/2, clipped at
+    a pole and scaled back to the full step, as the docstring says)."""
+    from geographiclib.geodesic import Geodesic
+
+    g = Geodesic(a, f)
+    dx, dy = [], []
+    for phi in lat:
+        dx.append(0.0 if abs(phi) == 90.0 else g.Inverse(phi, 0.0, phi, dlon)["s12"])
+        lo, hi = max(-90.0, phi - dlat / 2), min(90.0, phi + dlat / 2)
+        dy.append(g.Inverse(lo, 0.0, hi, 0.0)["s12"] * dlat / (hi - lo))
+    return np.array(dx), np.array(dy)
+
+
+GRIDS = [  # (first row centre, n rows, dlat (negative: north-up), dlon, ellipsoid a, f)
+    (89.5, 180, -1.0, 1.0, A, F),  # a 1° global-ish grid from the North Pole row down
+    (-90.0, 91, 2.0, 3.0, A, F),  # a row on the South Pole itself, coarse cells
+    (60.0, 200, -0.05, 0.05, A, F),
+    (10.0, 120, -0.5, 0.25, 6378388.0, 1 / 297.0),  # the International ellipsoid
+    (89.9, 70, -0.001, 0.002, 6377397.155, 1 / 299.1528128),  # Bessel, fine cells at the pole
+    (-45.0, 65, 1.5, 1.5, A, F),  # just over exact_rows
+    (90.0, 100, -0.001, 0.25, A, F),  # fine rows from the pole row itself, wide columns
+    (-89.9995, 100, 0.001, 1.0, A, F),  # the first row half a cell from the South Pole
+]
+
+
+@pytest.mark.parametrize("lat0, n, dlat, dlon, a, f", GRIDS)
+def test_geodesic_row_spacing_is_geographiclib_s_on_every_row(lat0, n, dlat, dlon, a, f):
+    lat = lat0 + dlat * np.arange(n)
+    lat = lat[np.abs(lat) <= 90.0]
+    dx, dy = geometry.geodesic_row_spacing_m(lat, dlon, dlat, a_m=a, f=f)
+    want_dx, want_dy = _geographiclib_rows(lat, abs(dlon), abs(dlat), a, f)
+    # GEODESIC_INTERP_TOL (1e-10) is the interpolation's stated bound
+    np.testing.assert_allclose(dx, want_dx, rtol=geometry.GEODESIC_INTERP_TOL, atol=1e-9)
+    np.testing.assert_allclose(dy, want_dy, rtol=geometry.GEODESIC_INTERP_TOL)
+    # the same with the latitudes as a column (a 2-D grid's rows): the shape is kept
+    dx2, dy2 = geometry.geodesic_row_spacing_m(lat[:, None], dlon, dlat, a_m=a, f=f)
+    assert dx2.shape == dy2.shape == (lat.size, 1)
+    np.testing.assert_array_equal(dx2[:, 0], dx)
+
+
+def test_a_short_grid_keeps_its_shape_on_the_exact_path():
+    lat = np.array([[10.0], [9.0], [8.0]])  # fewer rows than GEODESIC_EXACT_ROWS: every row exact
+    dx, dy = geometry.geodesic_row_spacing_m(lat, 1.0, -1.0)
+    assert dx.shape == dy.shape == (3, 1)
+    want_dx, want_dy = _geographiclib_rows(lat[:, 0], 1.0, 1.0, A, F)
+    np.testing.assert_allclose(dx[:, 0], want_dx, rtol=1e-12)
+    np.testing.assert_allclose(dy[:, 0], want_dy, rtol=1e-12)

@@ -89,10 +89,13 @@ def geodesic_row_spacing_m(lat_deg, dlon_deg, dlat_deg, *, a_m=WGS84_A_M, f=WGS8
     GeographicLib's ``Inverse`` is evaluated on up to ``exact_rows`` rows spread over the
     latitude range; between them the spacing follows the closed-form small-arc shape
     (``N cos(lat) dlon``, ``M dlat``) scaled by the geodesic/closed-form ratio, which varies so
-    slowly with latitude that interpolating it linearly costs < 1e-12 relative.  The ratio
+    slowly with latitude that interpolating it linearly costs < 1e-10 relative (checked against
+    GeographicLib on every row in tests/test_geometry_rules.py).  The ratio
     departs from 1 by about (cell size [rad])^2, so on fine grids a few exact rows
     (``GEODESIC_FIRST_ROWS``) already do: they are kept when the interpolation error, estimated
-    from the ratio's second divided differences, is below ``GEODESIC_INTERP_TOL``.
+    from the ratio's second divided differences (h²/8·max|y''|), is below ``GEODESIC_INTERP_TOL``;
+    else ``exact_rows`` rows are, under the same test; else (coarse cells, ≳ 0.5°) every row is
+    evaluated exactly.
 
     Parameters
     ----------
@@ -128,6 +131,10 @@ def geodesic_row_spacing_m(lat_deg, dlon_deg, dlat_deg, *, a_m=WGS84_A_M, f=WGS8
     nodes, ratio_dx, ratio_dy = ratios(min(GEODESIC_FIRST_ROWS, exact_rows))
     if nodes.size < 3 or _linear_interp_error(nodes, ratio_dx, ratio_dy) > GEODESIC_INTERP_TOL:
         nodes, ratio_dx, ratio_dy = ratios(exact_rows)
+        if _linear_interp_error(nodes, ratio_dx, ratio_dy) > GEODESIC_INTERP_TOL:
+            # coarse cells (the ratio curves by ~cell²): every row exactly, ~20 µs a row
+            dx, dy = _geodesic_row_spacing_exact(lat, dlon, half, a_m, f)
+            return dx.reshape(np.shape(lat_deg)), dy.reshape(np.shape(lat_deg))
     dx = shape_dx * np.interp(lat, nodes, ratio_dx)
     dy = shape_dy * np.interp(lat, nodes, ratio_dy)
     if (~inner).any():  # rows at or next to a pole: evaluate exactly
