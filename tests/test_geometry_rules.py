@@ -158,3 +158,93 @@ def test_a_short_grid_keeps_its_shape_on_the_exact_path():
     want_dx, want_dy = _geographiclib_rows(lat[:, 0], 1.0, 1.0, A, F)
     np.testing.assert_allclose(dx[:, 0], want_dx, rtol=1e-12)
     np.testing.assert_allclose(dy[:, 0], want_dy, rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------ cell_geometry's contract
+def _dem(crs, *, west, north, cell, ny=6, nx=7):
+    from geoillum.accuracy.harness import make_dem
+
+    return make_dem(np.zeros((ny, nx)), west_deg=west, north_deg=north, dx_deg=cell, dy_deg=cell, crs=crs)
+
+
+CASES = {
+    "geographic": ("EPSG:4326", 10.0, 47.0, 1.0 / 1200),
+    "utm metres": ("EPSG:32632", 500000.0, 5200000.0, 30.0),
+    "us survey feet": ("EPSG:2227", 6000000.0, 2100000.0, 100.0),  # California zone 3, ftUS
+    "bessel geographic": ("EPSG:4314", 10.0, 52.0, 1.0 / 1200),  # DHDN: the Bessel ellipsoid
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_cell_geometry_dataset_contract(case):
+    """The documented variables with their dims, the DEM's coordinates, units and attrs; ground
+    spacing in metres from the CRS's own unit and point scale (pyproj's factors), and the
+    CRS's own ellipsoid."""
+    import pyproj
+
+    crs_name, west, north, cell = CASES[case]
+    dem = _dem(crs_name, west=west, north=north, cell=cell)
+    g = geometry.cell_geometry(dem)
+    crs = pyproj.CRS.from_user_input(crs_name)
+    for v in ("lat_deg", "lon_deg", "convergence_deg", "scale_factor"):
+        assert g[v].dims == ("y", "x"), (case, v)
+    for v in ("dx_m", "dy_m"):
+        assert g[v].dims == (("y",) if crs.is_geographic else ("y", "x")), (case, v)
+        assert g[v].attrs["units"] == "m", (case, v)
+    np.testing.assert_array_equal(g["x"].values, dem["x"].values)
+    np.testing.assert_array_equal(g["y"].values, dem["y"].values)
+    assert g.attrs["geographic"] == int(crs.is_geographic)
+    assert g.attrs["x_sign"] == 1.0 and g.attrs["y_sign"] == -1.0  # north-up, columns eastward
+    assert g.attrs["a_m"] == pytest.approx(crs.ellipsoid.semi_major_metre, rel=1e-15)
+    assert g.attrs["f"] == pytest.approx(1.0 / crs.ellipsoid.inverse_flattening, rel=1e-15)
+    assert pyproj.CRS.from_wkt(g.attrs["crs_wkt"]).equals(crs)
+    xx, yy = np.meshgrid(dem["x"].values, dem["y"].values)
+    to_geo = pyproj.Transformer.from_crs(crs, crs.geodetic_crs, always_xy=True)
+    lon, lat = to_geo.transform(xx, yy) if not crs.is_geographic else (xx, yy)
+    np.testing.assert_allclose(g["lat_deg"].values, lat, atol=1e-9)
+    np.testing.assert_allclose(g["lon_deg"].values, lon, atol=1e-9)
+    if not crs.is_geographic:
+        fac = pyproj.Proj(crs).get_factors(lon, lat)
+        k = np.sqrt(np.asarray(fac.meridional_scale) * np.asarray(fac.parallel_scale))
+        metre = crs.axis_info[0].unit_conversion_factor
+        assert (metre == 1.0) == (case == "utm metres")
+        np.testing.assert_allclose(g["dx_m"].values, cell * metre / k, rtol=1e-9)
+        np.testing.assert_allclose(g["dy_m"].values, cell * metre / k, rtol=1e-9)
+        np.testing.assert_allclose(g["convergence_deg"].values, -np.asarray(fac.meridian_convergence), atol=1e-9)
+    else:
+        want_dx, want_dy = _geographiclib_rows(dem["y"].values, cell, cell, crs.ellipsoid.semi_major_metre,
+                                               1.0 / crs.ellipsoid.inverse_flattening)
+        np.testing.assert_allclose(g["dx_m"].values, want_dx, rtol=1e-10)
+        np.testing.assert_allclose(g["dy_m"].values, want_dy, rtol=1e-10)
+        assert np.all(g["convergence_deg"].values == 0.0) and np.all(g["scale_factor"].values == 1.0)
+
+
+def test_a_sphere_has_zero_flattening():
+    import pyproj
+
+    a, f = geometry._ellipsoid(pyproj.CRS.from_proj4("+proj=longlat +R=6371000 +no_defs"))
+    assert (a, f) == (6371000.0, 0.0)
+    a, f = geometry._ellipsoid(pyproj.CRS.from_epsg(4326))
+    assert (a, f) == (6378137.0, pytest.approx(1 / 298.257223563, rel=1e-15))
+
+
+# ------------------------------------------------------------------------------ projection factors from nodes
+def test_projection_factors_from_coarse_nodes_match_every_cell():
+    """A grid larger than ``full_max_cells`` takes the factors at FACTORS_COARSE_NODES nodes per
+    side (the first and last rows and columns among them) and interpolates. In polar
+    stereographic 400-1000 km from the South Pole the convergence spans 56° across the grid;
+    every cell agrees with pyproj's own factors there within 0.001° and 1e-7 in scale (the
+    coarse path's accuracy; see the notes on grids that contain a pole)."""
+    import pyproj
+
+    crs = pyproj.CRS.from_epsg(3031)
+    x = 400_000.0 + 2000.0 * np.arange(300)
+    y = 600_000.0 - 2000.0 * np.arange(280)
+    coarse = geometry.projection_factors(crs, x, y, full_max_cells=0)
+    full = geometry.projection_factors(crs, x, y, full_max_cells=x.size * y.size)
+    assert min(x.size, y.size) > geometry.FACTORS_COARSE_NODES and np.ptp(full["convergence_deg"]) > 50.0
+    np.testing.assert_allclose(coarse["convergence_deg"], full["convergence_deg"], atol=1e-3, rtol=0)
+    for k in ("scale_factor", "meridional_scale", "parallel_scale"):
+        np.testing.assert_allclose(coarse[k], full[k], rtol=1e-7, err_msg=k)
+    small = geometry.projection_factors(crs, x[:20], y[:20], full_max_cells=20 * 20)  # at the limit: every cell
+    np.testing.assert_array_equal(small["scale_factor"], full["scale_factor"][:20, :20])
