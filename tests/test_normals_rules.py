@@ -31,3 +31,40 @@ def test_a_geometry_of_another_dem_is_refused_with_both_shapes():
     with pytest.raises(InputError, match=r"geometry has shape \(4, 6\), dem has \(5, 6\); compute it with "
                                          r"cell_geometry\(dem\) for this DEM"):
         normals(_dem(5, 6), geometry=geom)
+
+
+def test_each_output_carries_its_documented_unit():
+    ds = normals(_dem())
+    want = {"normal_east": "1", "normal_north": "1", "normal_up": "1", "slope_deg": "deg", "aspect_deg": "deg"}
+    assert {k: ds[k].attrs["units"] for k in want} == want
+    assert ds["aspect_deg"].attrs["convention"] == "clockwise from true north, downslope direction"
+
+
+@pytest.mark.parametrize("south_up", [False, True])
+def test_a_square_geographic_dem_takes_each_row_s_own_spacing(south_up):
+    """Geographic spacings are per row (dims ``(y,)``): on a square DEM at 70°N they must apply
+    along the rows (dx shrinks with cos φ row by row), not along the columns, which a square
+    grid would broadcast silently. The wrapper equals the kernel given the spacings as columns,
+    with the grid's own row direction (a south-up grid too)."""
+    from geoillum.terrain.normals import normals_array
+    from geoillum.terrain.readers import build_dem
+
+    rng = np.random.default_rng(4)
+    n, cell = 8, 1.0 / 120  # 30″ cells: dx changes by ~3 % from row to row at 70°N
+    z = (rng.normal(size=(n, n)) * 40.0).astype(np.float32)
+    transform = (cell, 0.0, 20.0, 0.0, cell, 70.0) if south_up else (cell, 0.0, 20.0, 0.0, -cell, 70.0 + n * cell)
+    dem = build_dem(z, transform=transform, crs="EPSG:4326", registration="area", source="test",
+                    nodata=np.nan, check_empty=False)
+    geom = cell_geometry(dem)
+    assert geom["dx_m"].dims == ("y",)
+    got = normals(dem, geometry=geom)
+    want = normals_array(z, geom["dx_m"].values[:, None], geom["dy_m"].values[:, None], 0.0,
+                         x_sign=1.0, y_sign=1.0 if south_up else -1.0, method="horn")
+    for name, arr in zip(("normal_east", "normal_north", "normal_up", "slope_deg", "aspect_deg"), want):
+        np.testing.assert_array_equal(got[name].values, arr, err_msg=name)
+    # and the north component has the sign of the terrain falling to the north, whichever way rows run
+    ramp = build_dem(np.repeat(np.arange(n, dtype=np.float32)[:, None] * 10.0, n, axis=1), transform=transform,
+                     crs="EPSG:4326", registration="area", source="ramp", nodata=np.nan, check_empty=False)
+    north = normals(ramp)["normal_north"].values[1:-1, 1:-1]
+    rows_go_south = not south_up  # z grows with the row index: southward on a north-up grid
+    assert np.all(north > 0) if rows_go_south else np.all(north < 0)
