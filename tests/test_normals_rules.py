@@ -68,3 +68,44 @@ def test_a_square_geographic_dem_takes_each_row_s_own_spacing(south_up):
     north = normals(ramp)["normal_north"].values[1:-1, 1:-1]
     rows_go_south = not south_up  # z grows with the row index: southward on a north-up grid
     assert np.all(north > 0) if rows_go_south else np.all(north < 0)
+
+
+def test_every_documented_form_of_the_spacing_gives_the_same_normals():
+    """dx_m/dy_m as a scalar, a per-row 1-D array, a (ny, 1) column, a full (ny, nx) grid or a
+    list: the same normals as the full grid of the same values."""
+    from geoillum.terrain.normals import normals_array
+
+    rng = np.random.default_rng(9)
+    ny, nx = 7, 9
+    z = rng.normal(size=(ny, nx)) * 30.0
+    row_dx = np.linspace(20.0, 25.0, ny)
+    full = normals_array(z, np.repeat(row_dx[:, None], nx, axis=1), np.full((ny, nx), 30.0))
+    for dx in (row_dx, row_dx[:, None], list(row_dx)):
+        for dy in (30.0, np.full(ny, 30.0), np.full((ny, 1), 30.0), [30.0] * ny):
+            for a, b in zip(normals_array(z, dx, dy), full):
+                np.testing.assert_array_equal(a, b)
+    flat = normals_array(z, 22.0, 30.0)
+    for a, b in zip(flat, normals_array(z, np.full((ny, nx), 22.0), np.full((ny, nx), 30.0))):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("spelling, same", [("Horn", "horn"), (" horn1981 ", "horn"),
+                                            ("Zevenbergen-Thorne", "zevenbergen_thorne"),
+                                            ("zevenbergen thorne", "zevenbergen_thorne"), ("ZT", "zevenbergen_thorne")])
+def test_method_names_are_read_loosely(spelling, same):
+    from geoillum.terrain.normals import method_code, normals_array
+
+    assert method_code(spelling) == method_code(same)
+    z = np.random.default_rng(1).normal(size=(6, 6)) * 20.0
+    for a, b in zip(normals_array(z, 30.0, 30.0, method=spelling), normals_array(z, 30.0, 30.0, method=same)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_default_method_is_horn_and_differs_from_zevenbergen_thorne():
+    from geoillum.terrain.normals import normals_array
+
+    z = np.random.default_rng(2).normal(size=(6, 6)) * 20.0
+    horn = normals_array(z, 30.0, 30.0, method="horn")
+    for a, b in zip(normals_array(z, 30.0, 30.0), horn):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(normals_array(z, 30.0, 30.0, method="zt")[0], horn[0])
