@@ -235,6 +235,31 @@ def functions_of(path: str) -> list[str]:
     return out
 
 
+def function_sources(text: str) -> dict[str, str]:
+    """{function or ``Class.method``: its source} of a module's text (as :func:`functions_of` names them)."""
+    import ast
+
+    tree, out = ast.parse(text), {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out[node.name] = ast.get_source_segment(text, node)
+        elif isinstance(node, ast.ClassDef):
+            for n in node.body:
+                if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    out[f"{node.name}.{n.name}"] = ast.get_source_segment(text, n)
+    return out
+
+
+def changed_functions(path: str, since: str) -> set[str]:
+    """Functions of ``path`` whose source differs between commit ``since`` and the working tree."""
+    try:
+        old = function_sources(_git("show", f"{since}:{path}"))
+    except Exception:  # not in that commit: every function is new
+        old = {}
+    new = function_sources((ROOT / path).read_text())
+    return {f for f, src in new.items() if old.get(f) != src}
+
+
 def patterns(group: Group, modules: list[str]) -> list[str]:
     """``mutmut run`` name patterns for the scoped functions of ``modules``."""
     out = []
@@ -482,7 +507,8 @@ def baseline_failures(work: pathlib.Path, group: Group, extra: list[str]) -> lis
 
 
 def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_children: int,
-              resume: bool = False, known_equivalent: frozenset = frozenset()) -> dict:
+              resume: bool = False, known_equivalent: frozenset = frozenset(),
+              retest: tuple[str, set] | None = None) -> dict:
     """Run mutmut on ``modules`` of a group.  In a folder with earlier results, only the mutants that
     were not killed are run again (only those never checked with ``resume``), and then those
     mutmut has not checked (new or changed code, or a run cut short); ``fresh`` starts over."""
@@ -497,6 +523,22 @@ def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_c
     before = scoped(statuses(work))
     todo = sorted(k for k, v in before.items() if (v == "not checked" if resume else v not in KILLED)
                   and not (k in known_equivalent and v != "not checked"))
+    kept_verdicts: dict[str, str] = {}
+    if retest is not None:
+        # mutmut forgot its verdicts (its configuration changed: the group's test list); test again
+        # only what an added test could have killed (the last run's survivors and timeouts, less the
+        # named equivalents) and every mutant of a function edited since that run's code (``since``),
+        # and keep "killed" for the rest: their code is unchanged and no test file was edited
+        since, previous = retest
+        edited = {f for p in modules for f in changed_functions(p, since)}
+        if not before:
+            mutmut(work, "run", "--max-children", str(max_children), "nothing-matches-this", log=log)
+            before = scoped(statuses(work))
+        todo = sorted(k for k in before if (k in previous and k not in known_equivalent)
+                      or split_name(k)[1] in edited)
+        kept_verdicts = {k: ("survived" if k in previous else "killed") for k in before if k not in todo}
+        print(f"[{name}] re-testing {len(todo)} mutants ({len(edited)} functions edited since {since}); "
+              f"{len(kept_verdicts)} keep their verdict", flush=True)
     if known_equivalent & set(before):
         print(f"[{name}] {len([k for k in before if k in known_equivalent])} named equivalents keep their "
               "verdict (not tested again)", flush=True)
@@ -525,6 +567,7 @@ def run_group(name: str, group: Group, modules: list[str], *, fresh: bool, max_c
         if stopped:
             break  # still failing without mutants: no use trying again
         st = scoped(statuses(work))
+        st.update(kept_verdicts)
         pending = sorted(k for k, v in st.items() if v == "not checked")
         if not pending or attempt == 4:
             break
@@ -936,6 +979,10 @@ def main(argv=None) -> int:
                     help="on a re-run, leave the mutants named in docs/mutation.md as equivalent with their "
                          "stored verdict instead of testing them again (each costs its tests' full time); "
                          "a mutant of edited code is tested again all the same")
+    ap.add_argument("--retest", metavar="COMMIT",
+                    help="after a change mutmut cannot see per function (its configuration: a group's "
+                         "test list), test only the last run's survivors and the mutants of functions "
+                         "edited since COMMIT (the code the last run tested); the rest keep their verdict")
     ap.add_argument("--report", action="store_true", help="only re-render docs/mutation.md from its stored data")
     ap.add_argument("--no-doc", action="store_true", help="leave docs/mutation.md as it is")
     ap.add_argument("--list", action="store_true", help="print the groups, their modules and test files")
@@ -990,9 +1037,12 @@ def main(argv=None) -> int:
     failed = []
     for name, modules in chosen.items():
         try:
+            previous = {s["name"] for r in data["groups"].get(name, {}).get("modules", {}).values()
+                        for s in r["survivors"] + r.get("timeouts", [])}
             res = run_group(name, GROUPS[name], modules, fresh=a.fresh, max_children=a.max_children,
                             resume=a.resume,
-                            known_equivalent=frozenset(equivalents(section)) if a.keep_equivalents else frozenset())
+                            known_equivalent=frozenset(equivalents(section)) if a.keep_equivalents else frozenset(),
+                            retest=(a.retest, previous) if a.retest else None)
         except GroupFailed as e:
             print(e, file=sys.stderr, flush=True)
             failed.append(name)
