@@ -248,3 +248,36 @@ def test_projection_factors_from_coarse_nodes_match_every_cell():
         np.testing.assert_allclose(coarse[k], full[k], rtol=1e-7, err_msg=k)
     small = geometry.projection_factors(crs, x[:20], y[:20], full_max_cells=20 * 20)  # at the limit: every cell
     np.testing.assert_array_equal(small["scale_factor"], full["scale_factor"][:20, :20])
+
+
+# ------------------------------------------------------------------------------ radii and longitudes
+def test_radii_of_curvature_on_any_ellipsoid_and_float32_latitudes():
+    """M = a(1 − e²)/(1 − e² sin²φ)^1.5, N = a/√(1 − e² sin²φ) (written out here) on the given
+    ellipsoid, and Euler's radius in a direction; float32 latitudes and azimuths are computed in
+    float64."""
+    a, f = 6378388.0, 1 / 297.0  # the International ellipsoid
+    e2 = f * (2 - f)
+    for lat, az in ((0.0, 0.0), (33.3, 40.0), (71.7, 90.0), (-60.1, 123.4)):
+        s2 = math.sin(math.radians(lat)) ** 2
+        m, n = a * (1 - e2) / (1 - e2 * s2) ** 1.5, a / math.sqrt(1 - e2 * s2)
+        got_m, got_n = geometry.radii_of_curvature_m(lat, a_m=a, f=f)
+        assert (got_m, got_n) == (pytest.approx(m, rel=1e-14), pytest.approx(n, rel=1e-14))
+        euler = 1.0 / (math.cos(math.radians(az)) ** 2 / m + math.sin(math.radians(az)) ** 2 / n)
+        assert geometry.radius_of_curvature_m(lat, az, a_m=a, f=f) == pytest.approx(euler, rel=1e-14)
+        assert geometry.radius_of_curvature_m(lat, a_m=a, f=f) == pytest.approx(math.sqrt(m * n), rel=1e-14)
+    lat32 = np.array([10.1, 45.7, 80.3], dtype=np.float32)
+    az32 = np.array([12.3, 200.1, 359.9], dtype=np.float32)
+    for got, want in ((geometry.radii_of_curvature_m(lat32), geometry.radii_of_curvature_m(lat32.astype(float))),
+                      ((geometry.radius_of_curvature_m(lat32, az32),),
+                       (geometry.radius_of_curvature_m(lat32.astype(float), az32.astype(float)),))):
+        for g, w in zip(got, want):
+            assert g.dtype == np.float64 and np.array_equal(g, w)
+
+
+def test_wrap_lon_into_minus_180_to_180_in_float64():
+    lon = np.array([-540.0, -180.0, -179.5, 0.0, 179.9, 180.0, 359.0, 725.25])
+    np.testing.assert_allclose(geometry.wrap_lon(lon), [-180.0, -180.0, -179.5, 0.0, 179.9, -180.0, -1.0, 5.25],
+                               rtol=0, atol=1e-12)
+    l32 = np.array([179.91, -0.37, 200.13], dtype=np.float32)
+    got = geometry.wrap_lon(l32)
+    assert got.dtype == np.float64 and np.array_equal(got, geometry.wrap_lon(l32.astype(np.float64)))
