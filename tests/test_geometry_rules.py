@@ -281,3 +281,28 @@ def test_wrap_lon_into_minus_180_to_180_in_float64():
     l32 = np.array([179.91, -0.37, 200.13], dtype=np.float32)
     got = geometry.wrap_lon(l32)
     assert got.dtype == np.float64 and np.array_equal(got, geometry.wrap_lon(l32.astype(np.float64)))
+
+
+@pytest.mark.parametrize("lat0, n, dlat, exact_most", [
+    (46.0, 3000, -1.0 / 1200, geometry.GEODESIC_FIRST_ROWS),  # 3″ rows: the first few exact rows do
+    (89.9995, 2000, -0.001, geometry.GEODESIC_FIRST_ROWS + 1),  # + the pole row, evaluated exactly
+    (20.0, 400, -0.1, geometry.GEODESIC_FIRST_ROWS + geometry.GEODESIC_EXACT_ROWS),  # 6′ rows: 5, then 64 rows
+])
+def test_fine_grids_take_few_exact_rows(monkeypatch, lat0, n, dlat, exact_most):
+    """The point of the interpolation is speed: a fine grid evaluates GeographicLib on a few rows
+    (and on the rows at a pole), not on each of its thousands; the result is still every row's
+    geodesic (the test above)."""
+    calls = []
+    real = geometry._geodesic_row_spacing_exact
+
+    def counting(lat, *args):
+        calls.append(np.size(lat))
+        return real(lat, *args)
+
+    monkeypatch.setattr(geometry, "_geodesic_row_spacing_exact", counting)
+    lat = lat0 + dlat * np.arange(n)
+    dx, dy = geometry.geodesic_row_spacing_m(lat, abs(dlat), dlat)
+    assert sum(calls) <= exact_most, calls
+    want_dx, want_dy = _geographiclib_rows(lat[::97], abs(dlat), abs(dlat), A, F)
+    np.testing.assert_allclose(dx[::97], want_dx, rtol=geometry.GEODESIC_INTERP_TOL, atol=1e-9)
+    np.testing.assert_allclose(dy[::97], want_dy, rtol=geometry.GEODESIC_INTERP_TOL)
