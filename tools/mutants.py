@@ -175,7 +175,7 @@ GROUPS: dict[str, Group] = {
     # forkserver: the NetCDF tests leave HDF5 (netCDF4) open in the process that ran them, and a
     # worker forked from it could hang in HDF5's locks when a mutant failed a NetCDF test (21
     # "timeouts" with fork); the fork server forks every worker from a process that only collected
-    "georef": _g(["geoillum/io/georef.py"], ["tests/test_io_exr.py", "tests/test_io_gis.py",
+    "georef": _g(["geoillum/io/georef.py"], ["tests/test_georef_rules.py", "tests/test_io_exr.py", "tests/test_io_gis.py",
                                              "tests/test_resume_parts.py"], isolation="forkserver"),
 }
 
