@@ -109,3 +109,33 @@ def test_the_default_method_is_horn_and_differs_from_zevenbergen_thorne():
     for a, b in zip(normals_array(z, 30.0, 30.0), horn):
         np.testing.assert_array_equal(a, b)
     assert not np.array_equal(normals_array(z, 30.0, 30.0, method="zt")[0], horn[0])
+
+
+@pytest.mark.parametrize("method, name", [("horn", "horn1981"), ("zevenbergen_thorne", "zevenbergenthorne1987")])
+def test_the_output_names_its_method_and_frame_and_keeps_the_dem_s_attrs(method, name):
+    dem = _dem()
+    dem.attrs["units"] = "m"
+    ds = normals(dem, method=method)
+    assert ds.attrs["normals_method"] == name
+    assert ds.attrs["frame"] == "true east-north-up of each cell"
+    assert "units" not in ds.attrs  # the DEM's elevation unit is not the normals' unit
+    assert ds.attrs["crs_wkt"] == dem.attrs["crs_wkt"] and ds.attrs["transform"] == dem.attrs["transform"]
+
+
+def test_a_rotation_of_zero_is_no_rotation_and_one_degree_is():
+    from geoillum.terrain.normals import normals_array
+
+    z = np.random.default_rng(3).normal(size=(6, 7)) * 25.0
+    plain = normals_array(z, 30.0, 30.0)
+    for a, b in zip(normals_array(z, 30.0, 30.0, np.zeros((6, 7))), plain):
+        np.testing.assert_array_equal(a, b)
+    for deg in (1.0, np.degrees(1.0)):  # 1°, and 57.3° (1 rad: polar stereographic far from its meridian)
+        e, n = normals_array(z, 30.0, 30.0, np.full((6, 7), deg))[:2]
+        _check_rotation(plain, e, n, np.radians(deg))
+
+
+def _check_rotation(plain, e, n, g):
+    # true north γ clockwise of grid north: grid east = (cos γ, sin γ), grid north = (−sin γ, cos γ)
+    # in true (east, north), so a grid-frame vector (e', n') is (e' cos γ − n' sin γ, e' sin γ + n' cos γ)
+    np.testing.assert_allclose(e, plain[0] * np.cos(g) - plain[1] * np.sin(g), atol=2e-6)
+    np.testing.assert_allclose(n, plain[0] * np.sin(g) + plain[1] * np.cos(g), atol=2e-6)
