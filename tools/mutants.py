@@ -842,8 +842,9 @@ mutmut plants one small bug at a time in a copy of the code (a flipped operator 
 changed constant or string, a dropped argument, `None` for a value) and runs the tests that reach the
 mutated function. A mutant no test notices **survives**. Score = killed / (mutants − equivalent),
 where killed does **not** include the mutants that ran past their time limit ("timeouts", listed
-at the end: a forked child can hang in NetCDF/HDF5 I/O on a mutant every test passes when run
-directly, so a timeout is no proof of a kill); "no tests": mutants in code that none of the
+at the end: a worker forked from the process that ran the NetCDF tests could hang in HDF5's
+locks, so a timeout is no proof of a kill; the georef group therefore runs under mutmut's fork
+server); "no tests": mutants in code that none of the
 group's tests reach; "other": timeouts, suspicious (the tests crashed oddly) or not checked.
 
 **Last run:** `{last.get('command', '?')}`, {last.get('date', '?')}, wall time
