@@ -17,10 +17,8 @@ import pytest
 
 from geoillum.terrain import geometry
 
-scipy_interpolate = pytest.importorskip("scipy.interpolate")
-
-
 def _scipy_bilinear(coarse, rows, cols, ny, nx):
+    scipy_interpolate = pytest.importorskip("scipy.interpolate")  # (only these tests need it)
     f = scipy_interpolate.RegularGridInterpolator((rows.astype(float), cols.astype(float)), coarse, method="linear")
     rr, cc = np.meshgrid(np.arange(ny, dtype=float), np.arange(nx, dtype=float), indexing="ij")
     return f(np.stack([rr.ravel(), cc.ravel()], axis=-1)).reshape(ny, nx)
