@@ -59,13 +59,9 @@ def test_the_circular171_sun_is_the_circular_s_direct_term_at_the_apparent_altit
     paper = _run(**{"sun.distance": distance, "refraction": "bennett"})
     np.testing.assert_allclose(ds["sun.extraterrestrial_lux"].values, paper["sun.extraterrestrial_lux"].values,
                                rtol=1e-12)
-
-
-def test_the_sun_distance_laws_differ_here():
-    """(So the test above could tell one law from another.)"""
-    e = {d: _run(**{"sun.distance": d})["sun.extraterrestrial_lux"].values for d in ("eq9", "eq10", "inverse_square")}
-    assert np.min(np.abs(e["eq9"] - e["eq10"]) / e["eq9"]) > 1e-5
-    assert np.min(np.abs(e["eq9"] - e["inverse_square"]) / e["eq9"]) > 1e-5
+    # (and the laws differ here by more than that, so the comparison tells one from another)
+    other = _run(**{"sun.distance": "eq10" if distance != "eq10" else "eq9"})["sun.extraterrestrial_lux"].values
+    assert np.min(np.abs(other / paper["sun.extraterrestrial_lux"].values - 1.0)) > 1e-5
 
 
 def test_the_circular171_moon_takes_the_geocentric_distance(geocentric_moon_km):

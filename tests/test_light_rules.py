@@ -23,6 +23,7 @@ import pytest
 
 from geoillum import atmosphere, moonmag, sources, usno
 from geoillum.errors import InputError
+from test_usno_functions import _phase_function_lux  # the Circular's P, written out there
 
 
 # ------------------------------------------------------------------------------ Eq. 13
@@ -162,13 +163,6 @@ def test_a_lunar_distance_must_be_positive():
 
 
 # ------------------------------------------------------------------------------ the Circular's P
-def _phase_function_lux(phase_angle_deg, altitude_deg):
-    """Circular 171's lunar phase function P [lux], elongation E = 180° − α, altitude Z."""
-    e = math.radians(180.0 - phase_angle_deg)
-    num = 0.892 * math.exp(-3.343 / math.tan(e / 2.0) ** 0.632) + 0.0344 * (math.sin(e) - e * math.cos(e))
-    return 0.418 * num / (1.0 - 0.005 * math.cos(e) - 0.03 * math.sin(math.radians(altitude_deg)))
-
-
 @pytest.mark.parametrize("alpha", [0.0, 10.0, 60.0, 120.0, 170.0])
 def test_the_circular_s_moon_above_the_atmosphere_is_p_at_the_horizon_by_default(alpha):
     """Without an altitude, P is evaluated with Z = 0 (the Circular's denominator 1 − 0.005 cos E)."""

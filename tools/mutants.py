@@ -224,15 +224,7 @@ def _by_function(names) -> list[str]:
 
 def functions_of(path: str) -> list[str]:
     """The module's functions and methods (``Class.method``), as mutmut names them."""
-    import ast
-
-    out = []
-    for node in ast.parse((ROOT / path).read_text()).body:
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            out.append(node.name)
-        elif isinstance(node, ast.ClassDef):
-            out += [f"{node.name}.{n.name}" for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
-    return out
+    return list(function_sources((ROOT / path).read_text()))
 
 
 def function_sources(text: str) -> dict[str, str]:
