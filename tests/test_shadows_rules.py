@@ -1,0 +1,247 @@
+"""The public shadow API's rules, stated one at a time (issue 13: what the mutation run found untested).
+
+References: closed-form geometry (a wall's shadow on a curved Earth, the halo's own formula at
+its edges), and the documented equivalences between the public functions (``shadow_sweep`` is
+``horizon_along`` compared with the altitude; ``apply_shadow_from_horizons`` is
+``shadow_from_horizons`` applied to a channel).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from geoillum.errors import InputError
+from geoillum.terrain.shadows import (
+    EARTH_RADIUS_M,
+    SHADOW_NODATA,
+    apply_shadow_from_horizons,
+    horizon_along,
+    horizon_angles,
+    shadow_from_horizons,
+    shadow_halo_cells,
+    shadow_sweep,
+    sky_view_factor,
+)
+
+
+def _rough(shape, seed, scale=3.0):
+    rng = np.random.default_rng(seed)
+    return np.cumsum(np.cumsum(rng.normal(0.0, 1.0, shape), 0), 1) * scale
+
+
+# ----------------------------------------------------------------------------------------------
+# horizon_along is the horizon shadow_sweep compares with (same near field, same line anchoring)
+# ----------------------------------------------------------------------------------------------
+def _sweep_brackets(z, h, **kw):
+    """shadow_sweep just below and just above each cell's horizon ``h`` [rad] (per-cell altitude)."""
+    eps = 1e-7  # [deg]: far below any change a different near field or anchoring makes
+    hdeg = np.degrees(h.astype(np.float64))
+    below = shadow_sweep(z, altitude_deg=np.clip(hdeg - eps, -90.0, 90.0), **kw)
+    above = shadow_sweep(z, altitude_deg=np.clip(hdeg + eps, -90.0, 90.0), **kw)
+    return below, above
+
+
+@pytest.mark.parametrize("near_cells", [2, 40])
+@pytest.mark.parametrize("azimuth_deg", [37.0, 200.0])
+def test_horizon_along_is_the_horizon_shadow_sweep_uses(near_cells, azimuth_deg):
+    z = _rough((44, 52), seed=5)
+    z[10, 17] = np.nan
+    kw = dict(dx_m=25.0, dy_m=30.0, azimuth_deg=azimuth_deg, near_cells=near_cells, index_origin=(5, 9))
+    h = horizon_along(z, **kw)
+    below, above = _sweep_brackets(z, h, **kw)
+    seen = np.isfinite(h) & (h > -0.5 * math.pi + 1e-6)  # cells that see terrain that way
+    assert seen.sum() > 0.5 * z.size
+    assert np.all(below[seen] == 1), "shadow_sweep's horizon lies below horizon_along's"
+    assert np.all(above[np.isfinite(h)] == 0), "shadow_sweep's horizon lies above horizon_along's"
+    assert below[10, 17] == above[10, 17] == SHADOW_NODATA
+    # the knobs matter on this DEM: another near field is another horizon, and so is another
+    # anchoring of the far field's lines where the near field is short
+    other = horizon_along(z, **{**kw, "near_cells": 42 - near_cells})
+    assert np.nanmax(np.abs(other - h)) > 1e-4
+    if near_cells < 10:
+        moved = horizon_along(z, **{**kw, "index_origin": (0, 0)})
+        assert np.nanmax(np.abs(moved - h)) > 1e-4
+
+
+def test_horizon_along_rejects_a_non_finite_azimuth():
+    with pytest.raises(InputError, match="azimuth_deg must be finite"):
+        horizon_along(np.zeros((5, 5)), dx_m=10.0, dy_m=10.0, azimuth_deg=float("nan"))
+
+
+# ----------------------------------------------------------------------------------------------
+# a wall 20 km away: Earth curvature and the search distance decide the shadow (closed form)
+# ----------------------------------------------------------------------------------------------
+WALL_M, DY_M, ALT_DEG = 100.0, 100.0, 0.25
+
+
+def _wall_grid(rows=240):
+    z = np.zeros((rows, 5))
+    z[0, :] = WALL_M  # the northern edge row; the Sun due north, low
+    return z
+
+
+def _wall_shadow_rows(curvature, max_distance_m=None, rows=240):
+    """Closed form: row r (at d = r dy south of the wall) is shadowed iff H - c d²/2R > d tan(alt)."""
+    d = np.arange(rows) * DY_M
+    drop = d * d / (2.0 * EARTH_RADIUS_M) if curvature else 0.0
+    shadow = (WALL_M - drop) > d * math.tan(math.radians(ALT_DEG))
+    if max_distance_m is not None:
+        shadow &= d <= max_distance_m
+    shadow[0] = False  # the wall's own row sees open sky
+    return shadow, d
+
+
+def _rows_far_from_edges(expected, margin=2):
+    """Rows at least ``margin`` rows from any change of the expected answer (grid sampling aside)."""
+    edges = np.nonzero(np.diff(expected.astype(int)))[0]
+    ok = np.ones(expected.size, dtype=bool)
+    ok[:3] = False
+    for e in edges:
+        ok[max(e - margin, 0):e + margin + 2] = False
+    return ok
+
+
+def test_sweep_bends_the_earth_by_default():
+    z = _wall_grid()
+    got = shadow_sweep(z, dx_m=100.0, dy_m=DY_M, azimuth_deg=0.0, altitude_deg=ALT_DEG)[:, 2] == 1
+    curved, _ = _wall_shadow_rows(True)
+    flat, _ = _wall_shadow_rows(False)
+    ok = _rows_far_from_edges(curved) & _rows_far_from_edges(flat)
+    assert (curved != flat)[ok].sum() > 40  # rows 177..228: lit on the curved Earth only
+    np.testing.assert_array_equal(got[ok], curved[ok])
+    flat_got = shadow_sweep(z, dx_m=100.0, dy_m=DY_M, azimuth_deg=0.0, altitude_deg=ALT_DEG,
+                            curvature=False)[:, 2] == 1
+    np.testing.assert_array_equal(flat_got[ok], flat[ok])
+
+
+def test_sweep_stops_at_max_distance():
+    z = _wall_grid()
+    got = shadow_sweep(z, dx_m=100.0, dy_m=DY_M, azimuth_deg=0.0, altitude_deg=ALT_DEG,
+                       max_distance_m=15000.0)[:, 2] == 1
+    capped, _ = _wall_shadow_rows(True, max_distance_m=15000.0)
+    uncapped, _ = _wall_shadow_rows(True)
+    ok = _rows_far_from_edges(capped) & _rows_far_from_edges(uncapped)
+    assert (capped != uncapped)[ok].sum() > 15  # rows 152..172: the wall is beyond the search
+    np.testing.assert_array_equal(got[ok], capped[ok])
+
+
+# ----------------------------------------------------------------------------------------------
+# apply_shadow_from_horizons: the shadow raster of shadow_from_horizons, applied to a channel
+# ----------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sector_horizons():
+    z = _rough((40, 46), seed=8)
+    z[7, 30] = np.nan
+    return horizon_angles(z, dx_m=20.0, dy_m=20.0, n_sectors=16)
+
+
+@pytest.mark.parametrize("azimuth_deg", [100.0, 700.0, -20.0, 359.9, 360.0])
+def test_fused_apply_wraps_the_azimuth_like_the_raster(sector_horizons, azimuth_deg):
+    hz = sector_horizons
+    alt = float(np.degrees(np.nanmedian(hz)))  # half the cells in shadow, many near the edge
+    lux = np.full(hz.shape[1:], 5.0, dtype=np.float32)
+    sh = apply_shadow_from_horizons(lux, hz, azimuth_deg=azimuth_deg, altitude_deg=alt)
+    ref = shadow_from_horizons(hz, azimuth_deg=azimuth_deg % 360.0, altitude_deg=alt)
+    assert sh.dtype == np.uint8
+    np.testing.assert_array_equal(sh, ref)
+    assert 0.05 * sh.size < (sh == 1).sum() < 0.95 * sh.size
+
+
+@pytest.mark.parametrize("which", ["azimuth", "altitude"])
+def test_fused_apply_with_per_cell_directions(sector_horizons, which):
+    hz = sector_horizons
+    shape = hz.shape[1:]
+    rng = np.random.default_rng(2)
+    alt_med = float(np.degrees(np.nanmedian(hz)))
+    if which == "azimuth":  # an array of azimuths, one altitude
+        az, alt = rng.uniform(0.0, 360.0, shape), alt_med
+    else:
+        az, alt = 250.0, alt_med + rng.uniform(-3.0, 3.0, shape)
+    lux = rng.uniform(1.0, 2.0, shape).astype(np.float32)
+    before = lux.copy()
+    sh = apply_shadow_from_horizons(lux, hz, azimuth_deg=az, altitude_deg=alt)
+    np.testing.assert_array_equal(sh, shadow_from_horizons(hz, azimuth_deg=az, altitude_deg=alt))
+    assert 0 < (sh == 1).sum() < sh.size
+    assert np.all(lux[sh == 1] == 0)
+    np.testing.assert_array_equal(lux[sh == 0], before[sh == 0])
+    assert sh[7, 30] == SHADOW_NODATA and np.isnan(lux[7, 30])
+
+
+def test_fused_apply_input_errors(sector_horizons):
+    hz = sector_horizons
+    lux = np.ones(hz.shape[1:], dtype=np.float32)
+    with pytest.raises(InputError, match="horizons must be a float32"):
+        apply_shadow_from_horizons(lux, hz.astype(np.float64), azimuth_deg=0.0, altitude_deg=5.0)
+    with pytest.raises(InputError, match="horizons must be a float32"):
+        apply_shadow_from_horizons(lux, hz[0], azimuth_deg=0.0, altitude_deg=5.0)
+    with pytest.raises(InputError, match=r"values must have shape \(40, 46\), got \(40, 45\)"):
+        apply_shadow_from_horizons(lux[:, :45], hz, azimuth_deg=0.0, altitude_deg=5.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# sky_view_factor
+# ----------------------------------------------------------------------------------------------
+def test_sky_view_is_float32_and_of_the_float32_horizons():
+    rng = np.random.default_rng(4)
+    hz64 = rng.uniform(-0.3, 1.2, (12, 30, 40))  # float64 horizons [rad]
+    for kw in ({}, dict(slope_deg=rng.uniform(0, 40, (30, 40)), aspect_deg=rng.uniform(0, 360, (30, 40)))):
+        v = sky_view_factor(hz64, **kw)
+        assert v.dtype == np.float32
+        np.testing.assert_array_equal(v, sky_view_factor(hz64.astype(np.float32), **kw))
+    # horizontal cells: the mean of cos² max(h, 0) (the docstring's formula), in float64
+    ref = np.mean(np.cos(np.maximum(hz64.astype(np.float32).astype(np.float64), 0.0)) ** 2, axis=0)
+    np.testing.assert_allclose(sky_view_factor(hz64), ref, rtol=1e-6)
+
+
+def test_sky_view_input_errors():
+    hz = np.zeros((8, 4, 5), dtype=np.float32)
+    with pytest.raises(InputError, match=r"horizons must be \(n_sectors, ny, nx\)"):
+        sky_view_factor(hz[0])
+    with pytest.raises(InputError, match="slope_deg and aspect_deg must be given together"):
+        sky_view_factor(hz, slope_deg=np.zeros((4, 5)))
+    with pytest.raises(InputError, match=r"^slope_deg must be a scalar or an array of shape \(4, 5\)"):
+        sky_view_factor(hz, slope_deg=np.zeros((4, 4)), aspect_deg=np.zeros((4, 5)))
+    with pytest.raises(InputError, match=r"^aspect_deg must be a scalar or an array of shape \(4, 5\)"):
+        sky_view_factor(hz, slope_deg=np.zeros((4, 5)), aspect_deg=np.zeros((5, 5)))
+
+
+# ----------------------------------------------------------------------------------------------
+# shadow_halo_cells at the edges of its arguments' ranges
+# ----------------------------------------------------------------------------------------------
+def _halo(**kw):
+    base = dict(relief_m=1000.0, min_altitude_deg=10.0, cell_size_m=10.0, max_distance_m=None)
+    return shadow_halo_cells(**{**base, **kw})
+
+
+def test_halo_accepts_the_edges_of_its_ranges():
+    flat_d = lambda h, a: h / math.tan(math.radians(a))  # noqa: E731  [m]
+    assert _halo(relief_m=0.0, min_altitude_deg=-1.0, curvature=False) == 0  # no relief, no shadow
+    assert _halo(relief_m=0.5, curvature=False) == math.ceil(flat_d(0.5, 10.0) / 10.0)
+    assert _halo(relief_m=1.0, curvature=False) == math.ceil(flat_d(1.0, 10.0) / 10.0) > 0
+    assert _halo(cell_size_m=0.5, curvature=False) == math.ceil(flat_d(1000.0, 10.0) / 0.5)
+    assert _halo(min_altitude_deg=90.0, curvature=False) == 0  # the zenith casts no shadow
+    # at -90 deg the shadow reaches as far as the Earth's curvature allows: R (sqrt(t² + 2h/R) - t), t < 0
+    t = math.tan(math.radians(-90.0))
+    d = EARTH_RADIUS_M * (math.sqrt(t * t + 2 * 1000.0 / EARTH_RADIUS_M) - t)
+    assert _halo(min_altitude_deg=-90.0, max_distance_m=5e5) == math.ceil(min(d, 5e5) / 10.0) == 50000
+
+
+def test_halo_below_the_horizon_on_a_flat_earth_needs_a_cap():
+    for alt in (0.0, -1.0):
+        with pytest.raises(InputError, match="give max_distance_m"):
+            _halo(min_altitude_deg=alt, curvature=False)
+        assert _halo(min_altitude_deg=alt, curvature=False, max_distance_m=2500.0) == 250
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(relief_m=-0.1), "relief_m must be >= 0"),
+    (dict(relief_m=float("nan")), "relief_m must be >= 0"),
+    (dict(cell_size_m=0.0), "cell_size_m must be > 0"),
+    (dict(min_altitude_deg=-90.5), r"min_altitude_deg must be within \[-90, 90\]"),
+    (dict(min_altitude_deg=90.5), r"min_altitude_deg must be within \[-90, 90\]"),
+])
+def test_halo_rejects_out_of_range_arguments(kw, name):
+    with pytest.raises(InputError, match=name):
+        _halo(**kw)
