@@ -154,9 +154,10 @@ def _lines(z, dx_rows, dy, azimuth_deg, origin):
 
 
 def _check_out(out, shape):
-    if out is not None and out.shape != shape:
-        raise ValueError(f"out must have shape {shape}, got {out.shape}")
-    return out is None or (out.dtype == np.float32 and out.flags.c_contiguous)
+    """``out`` is None or a C-contiguous float32 array of ``shape`` (the kernels write into it)."""
+    if out is not None and not (out.shape == shape and out.dtype == np.float32 and out.flags.c_contiguous):
+        raise ValueError(f"out must be a C-contiguous float32 array of shape {shape}, got "
+                         f"{out.dtype} {out.shape}")
 
 
 def _fbuf(cache, n0, n1, tables=1):
@@ -170,7 +171,7 @@ def horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, eart
                           sub_rows=SUB_ROWS, origin=(0, 0), sub_steps=SUB_STEPS, cache=None, out=None):
     """Horizon angle [rad] of every cell toward one azimuth; (ny, nx) float32.
 
-    ``out``: an optional (ny, nx) float32 array to write the result into (returned).
+    ``out``: an optional C-contiguous (ny, nx) float32 array to write the result into (returned).
     ``cache``: a dict shared by calls on the same grid (frames, work arrays).
 
     ``origin`` = (row, col) of ``z[0, 0]`` in a larger grid: the sweep lines are anchored
@@ -179,11 +180,7 @@ def horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, eart
     """
     if cache is None:
         cache = {}
-    if not _check_out(out, z.shape):
-        out[...] = horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth_radius_m,
-                                         near=near, sub_rows=sub_rows, origin=origin, sub_steps=sub_steps,
-                                         cache=cache)
-        return out
+    _check_out(out, z.shape)
     flat, flip, c, sp0, sp1, step_lat = _lines(z, dx_rows, dy, azimuth_deg, origin)
     zc, spans = _frame_of(z, flat, flip, cache)
     n0, n1 = zc.shape
@@ -213,11 +210,8 @@ def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth
     if cache is None:
         cache = {}
     kw = dict(near=near, sub_rows=sub_rows, origin=origin, sub_steps=sub_steps, cache=cache)
-    if not (_check_out(out, z.shape) and _check_out(out_opposite, z.shape)):
-        a, b = horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth_radius_m, **kw)
-        out = a if out is None else _assign(out, a)
-        out_opposite = b if out_opposite is None else _assign(out_opposite, b)
-        return out, out_opposite
+    _check_out(out, z.shape)
+    _check_out(out_opposite, z.shape)
     flat, flip, c, sp0, sp1, step_lat = _lines(z, dx_rows, dy, azimuth_deg, origin)
     if flip:  # sweep in the unflipped frame: the lines of the opposite azimuth
         flat2, flip2, c, sp0, sp1, step_lat = _lines(z, dx_rows, dy, azimuth_deg + 180.0, origin)
@@ -243,11 +237,6 @@ def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth
         _combine(Fb, lmin, zr, c_r, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
                  int(sub_steps), behind, flat, True, *spans_r)
     return res[0], res[1]
-
-
-def _assign(dst, src):
-    dst[...] = src
-    return dst
 
 
 # --------------------------------------------------------------------------------------
