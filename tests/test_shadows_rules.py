@@ -245,3 +245,100 @@ def test_halo_below_the_horizon_on_a_flat_earth_needs_a_cap():
 def test_halo_rejects_out_of_range_arguments(kw, name):
     with pytest.raises(InputError, match=name):
         _halo(**kw)
+
+
+# ----------------------------------------------------------------------------------------------
+# shadow_from_horizons: one rule whatever form the direction comes in
+# ----------------------------------------------------------------------------------------------
+def test_raster_rule_is_the_same_for_scalar_and_per_cell_directions(sector_horizons):
+    hz = sector_horizons
+    shape = hz.shape[1:]
+    alt = float(np.degrees(np.nanmedian(hz)))
+    for az in (100.0, 700.0, -20.0, 359.9):
+        scalar = shadow_from_horizons(hz, azimuth_deg=az, altitude_deg=alt)
+        assert scalar.dtype == np.uint8
+        np.testing.assert_array_equal(scalar, shadow_from_horizons(hz, azimuth_deg=az % 360.0, altitude_deg=alt))
+        for kw in (dict(azimuth_deg=np.full(shape, az), altitude_deg=alt),
+                   dict(azimuth_deg=az, altitude_deg=np.full(shape, alt)),
+                   dict(azimuth_deg=np.full(shape, az), altitude_deg=np.full(shape, alt))):
+            per_cell = shadow_from_horizons(hz, **kw)
+            assert per_cell.dtype == np.uint8
+            np.testing.assert_array_equal(per_cell, scalar)
+        assert 0 < (scalar == 1).sum() < scalar.size
+
+
+def test_raster_of_an_undefined_direction_is_nodata(sector_horizons):
+    hz = sector_horizons
+    for az, alt in ((float("nan"), 10.0), (10.0, float("nan")), (float("inf"), 10.0)):
+        sh = shadow_from_horizons(hz, azimuth_deg=az, altitude_deg=alt)
+        assert sh.dtype == np.uint8 and np.all(sh == SHADOW_NODATA)
+
+
+def test_raster_of_float64_horizons_is_that_of_their_float32_values():
+    # the product is float32 horizons: a float64 array is rounded to them first, so a source
+    # just above a cell's float32 horizon lights it whatever the extra float64 digits say
+    rng = np.random.default_rng(9)
+    hz64 = rng.uniform(-0.2, 0.9, (8, 30, 40))
+    h32 = hz64[0].astype(np.float32).astype(np.float64)
+    just_above = np.degrees(h32) + 1e-12  # [deg] at sector 0's centre (azimuth 0: no interpolation)
+    sh = shadow_from_horizons(hz64, azimuth_deg=np.zeros((30, 40)), altitude_deg=just_above)
+    assert sh.dtype == np.uint8 and np.all(sh == 0)
+    assert np.sum(hz64[0] > np.radians(just_above)) > 100  # the float64 digits would shadow these
+
+
+def test_raster_input_errors(sector_horizons):
+    hz = sector_horizons
+    with pytest.raises(InputError, match=r"horizons must be \(n_sectors, ny, nx\)"):
+        shadow_from_horizons(hz[0], azimuth_deg=0.0, altitude_deg=5.0)
+    with pytest.raises(InputError, match=r"^azimuth_deg must be a scalar or an array of shape \(40, 46\)"):
+        shadow_from_horizons(hz, azimuth_deg=np.zeros((40, 45)), altitude_deg=5.0)
+    with pytest.raises(InputError, match=r"^altitude_deg must be a scalar or an array of shape \(40, 46\)"):
+        shadow_from_horizons(hz, azimuth_deg=0.0, altitude_deg=np.zeros((3, 46)))
+
+
+# ----------------------------------------------------------------------------------------------
+# the paired sector sweep where opposite azimuths fall in different line families
+# ----------------------------------------------------------------------------------------------
+def test_paired_sectors_at_a_line_family_tie_equal_single_sweeps():
+    # cells with dx = dy tan 30°: the 30° and 210° sectors sit exactly on the boundary between
+    # row-stepping and column-stepping lines, and rounding puts the two in different families
+    from geoillum.terrain.horizons import _lines, horizon_tangent_frame, horizon_tangent_pair
+    from geoillum.terrain.shadows import SECTOR_NEAR_CELLS, SECTOR_SUB_STEPS
+
+    z = _rough((50, 60), seed=12)
+    dy = 30.0
+
+    def ties(dx):
+        dxr = np.full(z.shape[0], dx)
+        return [q for q in range(12) if _lines(z, dxr, dy, 30.0 * q, (0, 0))[1]
+                and _lines(z, dxr, dy, 30.0 * q + 180.0, (0, 0))[:2] != (_lines(z, dxr, dy, 30.0 * q, (0, 0))[0], False)]
+
+    d0 = dy * math.tan(math.radians(30.0))  # and its float neighbours (the mean of dx rounds)
+    ulp = np.spacing(d0)
+    dx = next((d0 + k * ulp for k in (0, -1, 1, -2, 2, -3, 3) if ties(d0 + k * ulp)), None)
+    assert dx is not None, "no sector of this grid is at a line-family tie (the case this test is for)"
+    dxr = np.full(z.shape[0], dx)
+    kw = dict(near=SECTOR_NEAR_CELLS, sub_rows=1, sub_steps=SECTOR_SUB_STEPS)
+    single = [horizon_tangent_frame(z, dxr, dy, 30.0 * q, 1500.0, True, EARTH_RADIUS_M, **kw) for q in range(12)]
+    hz = horizon_angles(z, dx_m=dx, dy_m=dy, n_sectors=12, max_distance_m=1500.0)
+    for q in range(12):
+        np.testing.assert_allclose(hz[q], single[q], atol=2e-6, rtol=0, err_msg=f"sector {q}")
+    # the pair asked directly at every tie (also the azimuths past 180° that the sectors never ask)
+    for q in ties(dx):
+        a, b = horizon_tangent_pair(z, dxr, dy, 30.0 * q, 1500.0, True, EARTH_RADIUS_M, **kw)
+        np.testing.assert_allclose(a, single[q], atol=2e-6, rtol=0, err_msg=f"pair at {30 * q} deg")
+        np.testing.assert_allclose(b, single[(q + 6) % 12], atol=2e-6, rtol=0, err_msg=f"pair at {30 * q} deg")
+
+
+def test_kernels_refuse_an_out_array_they_cannot_write_into():
+    from geoillum.terrain.horizons import horizon_tangent_frame, horizon_tangent_pair
+
+    z = _rough((20, 24), seed=1)
+    args = (z, np.full(20, 10.0), 10.0, 0.0, 500.0, True, EARTH_RADIUS_M)
+    for bad in (np.empty((20, 24)), np.empty((24, 20), dtype=np.float32).T, np.empty((20, 23), dtype=np.float32)):
+        with pytest.raises(ValueError, match="out must be a C-contiguous float32 array of shape"):
+            horizon_tangent_frame(*args, out=bad)
+        with pytest.raises(ValueError, match="out must be a C-contiguous float32 array of shape"):
+            horizon_tangent_pair(*args, out_opposite=bad)
+    good = np.empty((20, 24), dtype=np.float32)
+    assert horizon_tangent_frame(*args, out=good) is good
