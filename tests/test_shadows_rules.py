@@ -342,3 +342,103 @@ def test_kernels_refuse_an_out_array_they_cannot_write_into():
             horizon_tangent_pair(*args, out_opposite=bad)
     good = np.empty((20, 24), dtype=np.float32)
     assert horizon_tangent_frame(*args, out=good) is good
+
+
+# ----------------------------------------------------------------------------------------------
+# horizon_angles: defaults, odd sector counts, tiles
+# ----------------------------------------------------------------------------------------------
+def test_sector_defaults_are_16_sectors_searched_to_20_km():
+    # a wall 20 km +- 0.5 m north of two cells: the nearer one sees it, the farther one does not
+    z = np.zeros((202, 3))
+    z[0, :] = 500.0
+    dy = 20000.5 / 201  # row 201 is 20 000.5 m from the wall, row 200 is 19 901 m
+    hz = horizon_angles(z, dx_m=100.0, dy_m=dy)
+    assert hz.shape == (16, 202, 3)
+    north = hz[0, :, 1]
+    assert north[200] > 0.02 and north[201] < 0.0  # the wall, and then only the curved ground nearby
+
+
+def test_odd_sector_counts_sweep_every_azimuth():
+    from geoillum.terrain.horizons import horizon_tangent_frame
+    from geoillum.terrain.shadows import SECTOR_NEAR_CELLS, SECTOR_SUB_STEPS
+
+    z = _rough((40, 44), seed=3)
+    dxr = np.full(40, 25.0)
+    for k in (9, 15):  # odd, and one a multiple of 3 (no pairing rule may take either)
+        hz = horizon_angles(z, dx_m=25.0, dy_m=25.0, n_sectors=k, max_distance_m=800.0)
+        for q in range(k):
+            one = horizon_tangent_frame(z, dxr, 25.0, 360.0 * q / k, 800.0, True, EARTH_RADIUS_M,
+                                        near=SECTOR_NEAR_CELLS, sub_rows=1, sub_steps=SECTOR_SUB_STEPS)
+            np.testing.assert_allclose(hz[q], one, atol=2e-6, rtol=0, err_msg=f"K={k} sector {q}")
+
+
+def test_sector_tiles_with_a_halo_equal_the_whole_dem():
+    z = _rough((60, 64), seed=6)
+    kw = dict(dx_m=30.0, dy_m=25.0, n_sectors=12, max_distance_m=300.0)
+    whole = horizon_angles(z, **kw)
+    halo = 13  # > 300 m / 25 m
+    for r0, c0 in ((0, 0), (20, 24), (40, 40)):
+        a0, b0 = max(r0 - halo, 0), max(c0 - halo, 0)
+        part = horizon_angles(z[a0:r0 + 20 + halo, b0:c0 + 24 + halo], index_origin=(a0, b0), **kw)
+        np.testing.assert_array_equal(part[:, r0 - a0:r0 - a0 + 20, c0 - b0:c0 - b0 + 24],
+                                      whole[:, r0:r0 + 20, c0:c0 + 24])
+
+
+# ----------------------------------------------------------------------------------------------
+# the precision of per-cell directions is the caller's (no narrowing of float32 inputs)
+# ----------------------------------------------------------------------------------------------
+def test_float32_altitudes_are_compared_as_given(sector_horizons):
+    hz = sector_horizons
+    h0 = hz[0].astype(np.float64)
+    alt32 = np.nan_to_num(np.degrees(h0), nan=10.0).astype(np.float32)  # at each cell's own horizon
+    az = np.zeros(h0.shape)  # sector 0's centre: the horizon is hz[0] itself
+    got = shadow_from_horizons(hz, azimuth_deg=az, altitude_deg=alt32)
+    ref = shadow_from_horizons(hz, azimuth_deg=az, altitude_deg=alt32.astype(np.float64))
+    np.testing.assert_array_equal(got, ref)
+    assert 0 < (ref == 1).sum() < ref.size  # the cells sit at the edge either way
+
+
+# ----------------------------------------------------------------------------------------------
+# shadow_sweep with per-cell directions, at the zenith, and its errors
+# ----------------------------------------------------------------------------------------------
+def test_sweep_takes_the_circular_mean_of_per_cell_azimuths():
+    z = _rough((36, 40), seed=10)
+    kw = dict(dx_m=20.0, dy_m=20.0, altitude_deg=float(np.degrees(0.1)))
+    ref = shadow_sweep(z, azimuth_deg=0.0, **kw)
+    az = np.where(np.arange(40)[None, :] % 2 == 0, 358.0, 2.0) * np.ones((36, 1))  # around north
+    got = shadow_sweep(z, azimuth_deg=az, **kw)
+    assert got.dtype == np.uint8
+    np.testing.assert_array_equal(got, ref)
+    south = shadow_sweep(z, azimuth_deg=180.0, **kw)  # what an arithmetic mean would give
+    assert (south != ref).sum() > 0.05 * ref.size
+
+
+def test_sweep_of_float32_azimuths_uses_their_float64_mean():
+    z = _rough((36, 40), seed=10)
+    rng = np.random.default_rng(0)
+    az32 = rng.uniform(30.0, 40.0, z.shape).astype(np.float32)
+    mean64 = math.degrees(math.atan2(np.sin(np.radians(az32.astype(np.float64))).mean(),
+                                     np.cos(np.radians(az32.astype(np.float64))).mean()))
+    h = horizon_along(z, dx_m=20.0, dy_m=20.0, azimuth_deg=mean64)
+    below, above = _sweep_brackets(z, h, dx_m=20.0, dy_m=20.0, azimuth_deg=az32)
+    seen = np.isfinite(h) & (h > -0.5 * math.pi + 1e-6)
+    assert np.all(below[seen] == 1) and np.all(above[np.isfinite(h)] == 0)
+
+
+def test_sweep_at_the_zenith_lights_everything_but_nodata():
+    z = _rough((20, 22), seed=2)
+    z[4, 5] = np.nan
+    alt = np.full(z.shape, 90.0)
+    alt[9, 9] = np.nan
+    sh = shadow_sweep(z, dx_m=10.0, dy_m=10.0, azimuth_deg=0.0, altitude_deg=alt)
+    assert sh.dtype == np.uint8
+    assert sh[4, 5] == sh[9, 9] == SHADOW_NODATA
+    assert (sh == 0).sum() == sh.size - 2
+
+
+def test_sweep_input_errors():
+    z = np.zeros((6, 7))
+    with pytest.raises(InputError, match="azimuth_deg must be finite"):
+        shadow_sweep(z, dx_m=10.0, dy_m=10.0, azimuth_deg=float("inf"), altitude_deg=10.0)
+    with pytest.raises(InputError, match=r"^altitude_deg must be a scalar or an array of shape \(6, 7\)"):
+        shadow_sweep(z, dx_m=10.0, dy_m=10.0, azimuth_deg=0.0, altitude_deg=np.zeros((6, 6)))
