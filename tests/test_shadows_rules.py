@@ -442,3 +442,18 @@ def test_sweep_input_errors():
         shadow_sweep(z, dx_m=10.0, dy_m=10.0, azimuth_deg=float("inf"), altitude_deg=10.0)
     with pytest.raises(InputError, match=r"^altitude_deg must be a scalar or an array of shape \(6, 7\)"):
         shadow_sweep(z, dx_m=10.0, dy_m=10.0, azimuth_deg=0.0, altitude_deg=np.zeros((6, 6)))
+
+
+@pytest.mark.parametrize("azimuth_deg", [0.0, 22.5, 90.0, 157.5, 200.0, 292.5])
+def test_paired_sweep_asked_directly_returns_both_directions(azimuth_deg):
+    # without out arrays the pair allocates its own two results: (toward az, toward az + 180°)
+    from geoillum.terrain.horizons import horizon_tangent_frame, horizon_tangent_pair
+
+    z = _rough((34, 41), seed=14)
+    dxr = np.linspace(20.0, 24.0, 34)
+    args = (z, dxr, 25.0)
+    rest = (600.0, True, EARTH_RADIUS_M)
+    a, b = horizon_tangent_pair(*args, azimuth_deg, *rest)
+    assert a.dtype == b.dtype == np.float32 and a.shape == b.shape == z.shape
+    np.testing.assert_allclose(a, horizon_tangent_frame(*args, azimuth_deg, *rest), atol=2e-6, rtol=0)
+    np.testing.assert_allclose(b, horizon_tangent_frame(*args, azimuth_deg + 180.0, *rest), atol=2e-6, rtol=0)
