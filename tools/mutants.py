@@ -170,7 +170,8 @@ GROUPS: dict[str, Group] = {
                   ["tests/test_terrain_normals.py", "tests/test_normals_rules.py", "tests/test_synthetic_terrain.py",
                    ROTATION]),
     "shadows": _g(["geoillum/terrain/horizons.py", "geoillum/terrain/shadows.py"],
-                  ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_synthetic_terrain.py", ROTATION],
+                  ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_shadows_rules.py",
+                   "tests/test_synthetic_terrain.py", ROTATION],
                   deselect=RAY_MARCH_LOW_SUN),
     # forkserver: the NetCDF tests leave HDF5 (netCDF4) open in the process that ran them, and a
     # worker forked from it could hang in HDF5's locks when a mutant failed a NetCDF test (21
