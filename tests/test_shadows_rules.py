@@ -457,3 +457,38 @@ def test_paired_sweep_asked_directly_returns_both_directions(azimuth_deg):
     assert a.dtype == b.dtype == np.float32 and a.shape == b.shape == z.shape
     np.testing.assert_allclose(a, horizon_tangent_frame(*args, azimuth_deg, *rest), atol=2e-6, rtol=0)
     np.testing.assert_allclose(b, horizon_tangent_frame(*args, azimuth_deg + 180.0, *rest), atol=2e-6, rtol=0)
+
+
+# ----------------------------------------------------------------------------------------------
+# the line geometry: azimuths past a turn, one- and two-row tiles, per-row spacing precision
+# ----------------------------------------------------------------------------------------------
+def test_sweep_azimuths_wrap_at_a_full_turn():
+    z = _rough((30, 34), seed=15)
+    kw = dict(dx_m=20.0, dy_m=26.0, altitude_deg=6.0)
+    ref = shadow_sweep(z, azimuth_deg=340.0, **kw)
+    assert 0 < (ref == 1).sum() < ref.size
+    for az in (700.0, -20.0, 1060.0):
+        np.testing.assert_array_equal(shadow_sweep(z, azimuth_deg=az, **kw), ref)
+        np.testing.assert_array_equal(horizon_along(z, dx_m=20.0, dy_m=26.0, azimuth_deg=az),
+                                      horizon_along(z, dx_m=20.0, dy_m=26.0, azimuth_deg=340.0))
+
+
+@pytest.mark.parametrize("azimuth_deg", [0.0, 30.0, 150.0, 200.0])
+def test_one_and_two_row_strips_get_finite_horizons(azimuth_deg):
+    # a strip of rows cut from a DEM (with its row offset): a finite horizon at every cell, and
+    # from a single row looking (nearly) north or south nothing but the row's own ground
+    z = _rough((12, 40), seed=16)
+    kw = dict(dx_m=20.0, dy_m=25.0, azimuth_deg=azimuth_deg)
+    for r0, r1 in ((5, 6), (5, 7)):
+        strip = horizon_along(z[r0:r1], index_origin=(r0, 3), **kw)
+        assert strip.shape == (r1 - r0, 40) and np.all(np.isfinite(strip))
+        if r1 - r0 == 1 and azimuth_deg in (0.0, 200.0):
+            assert np.all(strip < 0.05)
+
+
+def test_float32_row_spacings_are_used_as_given():
+    z = _rough((30, 36), seed=17)
+    dx32 = np.linspace(21.3, 23.9, 30).astype(np.float32)
+    for az in (20.0, 75.0, 250.0):
+        np.testing.assert_array_equal(horizon_along(z, dx_m=dx32, dy_m=25.0, azimuth_deg=az),
+                                      horizon_along(z, dx_m=dx32.astype(np.float64), dy_m=25.0, azimuth_deg=az))
