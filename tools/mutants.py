@@ -157,7 +157,8 @@ GROUPS: dict[str, Group] = {
     "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
                                                          "tests/test_continuity.py", "tests/test_apparent_altitude.py"],
                deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
-    "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py"], exclude=PRESENTATION),
+    "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py", "tests/test_engine_rules.py"],
+                 exclude=PRESENTATION),
     "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
               {"geoillum/job.py": JOB_FUNCTIONS}),
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
