@@ -208,3 +208,65 @@ def test_starlight_on_a_valley_floor_is_cut_by_its_sky_view(stars_model):
     floor = seen["stars.lux"][ny // 2, nx // 2]
     e_open = float(np.median(open_sky["stars.lux"]))
     assert floor / e_open == pytest.approx(np.cos(np.radians(beta)), abs=0.01)
+
+
+# ----------------------------------------------------------------------------------------------
+# cast shadows: along the true azimuth turned onto the grid, searched as far as the scene says
+# ----------------------------------------------------------------------------------------------
+WINTER_NOON = float(julian_date(2026, 12, 21, 11, 30, 0.0))  # low Sun in the south-southwest
+
+
+def _tower_utm(height_m=600.0, n=120, cell=30.0, half_width=2):
+    """A tower on flat ground on a UTM 32N grid at 14.5°E (5.5° from the central meridian)."""
+    from pyproj import Transformer
+
+    x0, y0 = Transformer.from_crs("EPSG:4326", "EPSG:32632", always_xy=True).transform(14.5, 46.5)
+    z = np.full((n, n), 400.0)
+    z[n - 12:n - 8, n // 2 - half_width:n // 2 + half_width] += height_m  # near the south edge, the shadow runs north
+    return make_dem(z, west_deg=x0, north_deg=y0, dx_deg=cell, dy_deg=cell, crs="EPSG:32632")
+
+
+@pytest.mark.parametrize("method", ["sweep", "sectors"])
+def test_shadows_fall_along_the_true_azimuth_on_a_projected_grid(method):
+    from pyproj import CRS, Proj
+
+    from geoillum.accuracy.raymarch import ray_march_shadow
+
+    # sector horizons interpolate between sector centres: a tower as wide as the shadow is long
+    dem = _tower_utm(half_width=2 if method == "sweep" else 25)
+    scene = resolve_scene("undeger2009", {"terrain.shadows": True, "terrain.shadow_method": method,
+                                          "terrain.sectors": 64, "moon.enabled": False, "stars.enabled": False})
+    channels, terrain, _ = _timestep(dem, scene, WINTER_NOON)
+    got = channels["sun.shadow"] == 1
+    # reference: the Sun's true direction at the centre, turned onto grid azimuth with PROJ's own
+    # meridian convergence (grid azimuth = true azimuth - PROJ's convergence), then a ray march
+    lat, lon = terrain.centre_lat_deg, terrain.centre_lon_deg
+    sun = source_direction(_eph(WINTER_NOON), "sun", lat, lon, 0.0)
+    gamma = Proj(CRS("EPSG:32632")).get_factors(lon, lat).meridian_convergence
+    assert 3.5 < gamma < 4.5
+    z = np.asarray(dem.values, dtype=np.float64)
+    ref = ray_march_shadow(z, dx_m=30.0, dy_m=30.0, azimuth_deg=float(sun.azimuth_deg) - gamma,
+                           altitude_deg=float(sun.altitude_deg)) == 1
+    wrong = ray_march_shadow(z, dx_m=30.0, dy_m=30.0, azimuth_deg=float(sun.azimuth_deg) + gamma,
+                             altitude_deg=float(sun.altitude_deg)) == 1
+    assert ref.sum() > 150  # a long shadow: 600 m / tan(~20°) ≈ 1.6 km, 55 cells
+    miss = (got != ref).sum() / ref.sum()
+    assert miss < 0.08, miss
+    assert (got != wrong).sum() / ref.sum() > 2 * miss + 0.05  # the sign of the convergence shows
+
+
+@pytest.mark.parametrize("method", ["sweep", "sectors"])
+def test_shadows_reach_no_farther_than_the_search_distance(method):
+    dem = _tower_utm(half_width=2 if method == "sweep" else 25)
+    common = {"terrain.shadows": True, "terrain.shadow_method": method, "terrain.sectors": 64,
+              "moon.enabled": False, "stars.enabled": False}
+    far, *_ = _timestep(dem, resolve_scene("undeger2009", {**common, "terrain.max_distance_km": 20.0}), WINTER_NOON)
+    near, *_ = _timestep(dem, resolve_scene("undeger2009", {**common, "terrain.max_distance_km": 0.6}), WINTER_NOON)
+    rows, cols = np.nonzero(far["sun.shadow"] == 1)
+    tr, tc = np.nonzero(np.asarray(dem.values) > 500.0)  # the tower's cells
+    dist_m = np.sqrt((rows[:, None] - tr[None, :]) ** 2 + (cols[:, None] - tc[None, :]) ** 2).min(axis=1) * 30.0
+    assert dist_m.max() > 1200.0
+    beyond = dist_m > 0.6e3 + 2 * 30.0  # two cells of slack for the sampling
+    assert beyond.sum() > 50 and np.all(near["sun.shadow"][rows[beyond], cols[beyond]] == 0)
+    inside = (dist_m < 0.6e3 - 2 * 30.0) & (dist_m > 0)
+    assert inside.sum() > 50 and np.mean(near["sun.shadow"][rows[inside], cols[inside]] == 1) > 0.97
