@@ -102,9 +102,10 @@ NOT_RUN = ["tests/test_distributed.py", "tests/test_distributed_tiles.py", "test
            "tests/test_file_safety.py", "tests/test_readme.py", "tests/test_config_bounds.py"]
 
 #: the raster property tests of test_hard_cases (random DEMs x scenes, 10-40 s each): kept where
-#: the raster pipeline is what is mutated (surface, engine, terrain); the light models are
-#: reached by the point tests, and the plan by its own decision and soundness tests, at a
-#: fraction of the cost per surviving mutant
+#: the raster pipeline is what is mutated (surface, terrain); the light models are reached by
+#: the point tests, the plan by its own decision and soundness tests, and the engine by
+#: test_independent_cells (every cell against the paper evaluated independently) and
+#: test_engine_rules, at a fraction of the cost per surviving mutant
 RASTER_PROPERTIES = [f"tests/test_hard_cases.py::{t}" for t in
                      ("test_random_small_dems", "test_rotation_invariance", "test_split_tile_mosaic_equals_whole")]
 #: the ray-march comparison on real DEMs at the Sun's 2° and 5° (15-35 s each, two minutes in
@@ -158,7 +159,7 @@ GROUPS: dict[str, Group] = {
                                                          "tests/test_continuity.py", "tests/test_apparent_altitude.py"],
                deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
     "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py", "tests/test_engine_rules.py"],
-                 exclude=PRESENTATION),
+                 deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
     "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
               {"geoillum/job.py": JOB_FUNCTIONS}),
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
@@ -172,7 +173,7 @@ GROUPS: dict[str, Group] = {
                    ROTATION]),
     "shadows": _g(["geoillum/terrain/horizons.py", "geoillum/terrain/shadows.py"],
                   ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_shadows_rules.py",
-                   "tests/test_synthetic_terrain.py", ROTATION],
+                   "tests/test_shadows_edges.py", "tests/test_synthetic_terrain.py", ROTATION],
                   deselect=RAY_MARCH_LOW_SUN),
     # forkserver: the NetCDF tests leave HDF5 (netCDF4) open in the process that ran them, and a
     # worker forked from it could hang in HDF5's locks when a mutant failed a NetCDF test (21
