@@ -1,0 +1,112 @@
+"""More of the raster engine's rules (issue 13, the engine's second mutation pass).
+
+Companion of ``test_engine_rules.py`` (kept apart so that the mutation run's verdicts on the
+functions that file reaches stay valid).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from geoillum import engine
+from geoillum.accuracy.harness import light_dem, make_dem
+from geoillum.ephemeris import compute_ephemeris, source_direction
+from geoillum.scene import resolve_scene
+from geoillum.terrain import cell_geometry
+from geoillum.timescale import julian_date
+
+from test_engine_rules import _dem, _eph, _rough, _terrain, _timestep
+
+
+def test_per_cell_directions_are_the_ephemeris_at_every_cell():
+    dem = _dem(_rough((19, 23), seed=7))
+    scene = resolve_scene("undeger2009", {"directions": "per_cell", "moon.parallax": True, "refraction": "bennett"})
+    terrain, eph = _terrain(dem, scene), _eph()
+    for source in ("sun", "moon"):
+        got = engine.directions(terrain, eph, source, scene, azimuth=True)
+        ref = source_direction(eph, source, terrain.lat_deg, terrain.lon_deg, terrain.elevation_m,
+                               parallax=source == "moon", refraction="bennett", dtype=np.float32)
+        for name in ("altitude_deg", "true_altitude_deg", "azimuth_deg"):
+            np.testing.assert_array_equal(np.asarray(getattr(got, name)), np.asarray(getattr(ref, name)), err_msg=name)
+
+
+def test_the_coarse_grid_interpolates_between_its_nodes():
+    # between nodes the direction is interpolated, not evaluated: it differs from the exact one by
+    # the curvature of the field over a step (here > 1e-9 deg somewhere, < 2e-5 deg everywhere)
+    from test_engine_rules import _reference
+
+    dem = _dem(_rough((25, 25), seed=1))
+    scene = resolve_scene("undeger2009", {"directions": "coarse_grid", "directions_grid_step": 12,
+                                          "moon.parallax": True})
+    terrain, eph = _terrain(dem, scene), _eph()
+    got = engine.directions(terrain, eph, "moon", scene)
+    ref = _reference(dem, eph, "moon", scene)
+    err = np.abs(np.asarray(got.altitude_deg) - np.asarray(ref.altitude_deg))
+    assert err.max() < 2e-5
+    on = [0, 12, 24]
+    off = [k for k in range(25) if k not in on]
+    assert err[np.ix_(on, on)].max() < 1e-10
+    assert err[np.ix_(off, on)].max() > 1e-9  # down the columns: interpolated between node rows
+    assert err[np.ix_(on, off)].max() > 1e-9  # along the rows: between node columns
+
+
+def test_the_sectors_method_reads_the_sector_horizons():
+    from test_engine_rules import WINTER_NOON, _tower_utm
+
+    from geoillum.terrain.shadows import shadow_from_horizons
+
+    dem = _tower_utm()
+    base = {"terrain.shadows": True, "terrain.sectors": 64, "moon.enabled": False, "stars.enabled": False}
+    sectors, terrain, _ = _timestep(dem, resolve_scene("undeger2009", {**base, "terrain.shadow_method": "sectors"}),
+                                    WINTER_NOON)
+    sweep, *_ = _timestep(dem, resolve_scene("undeger2009", {**base, "terrain.shadow_method": "sweep"}), WINTER_NOON)
+    assert terrain.horizons is not None and terrain.horizons.shape[0] == 64
+    d = engine.directions(terrain, _eph(WINTER_NOON), "sun", resolve_scene("undeger2009", base), azimuth=True)
+    want = shadow_from_horizons(terrain.horizons, azimuth_deg=np.mod(d.azimuth_deg + terrain.convergence_deg, 360.0),
+                                altitude_deg=d.altitude_deg) == 1
+    got = sectors["sun.shadow"] == 1
+    assert (got != want).sum() <= 0.005 * want.sum()
+    # a narrow tower is where the two methods part: the sectors' interpolation widens its shadow
+    assert ((sweep["sun.shadow"] == 1) != got).sum() > 0.2 * want.sum()
+
+
+def test_a_midnight_sun_just_east_of_north_on_a_projected_grid():
+    # at 70°N, 27°E on UTM 34N (6° east of its central meridian) the grid azimuth of a Sun 1-3°
+    # east of true north is below 0°: it must wrap to just under 360°, not 361°
+    from pyproj import CRS, Proj, Transformer
+
+    from geoillum.accuracy.raymarch import ray_march_shadow
+
+    x0, y0 = Transformer.from_crs("EPSG:4326", "EPSG:32634", always_xy=True).transform(27.0, 70.0)
+    n = 100
+    z = np.full((n, n), 50.0)
+    z[8:12, n // 2 - 2:n // 2 + 2] += 150.0  # near the north edge: the shadow runs south
+    dem = make_dem(z, west_deg=x0, north_deg=y0, dx_deg=30.0, dy_deg=30.0, crs="EPSG:32634")
+    geom = cell_geometry(dem)
+    lat = float(np.asarray(geom["lat_deg"].values)[n // 2, n // 2])
+    lon = float(np.asarray(geom["lon_deg"].values)[n // 2, n // 2])
+    # a time on 2026-06-21 near 22:00 UT with the Sun 1-3° east of north
+    jds = float(julian_date(2026, 6, 21, 21, 0, 0.0)) + np.arange(0, 3 * 60) / 1440.0
+    eph = compute_ephemeris(jds)
+    az = np.asarray(source_direction(eph, "sun", lat, lon, 0.0).azimuth_deg)
+    k = int(np.argmax((az > 1.0) & (az < 3.0)))
+    assert 1.0 < az[k] < 3.0
+    sun = source_direction(eph.at(k), "sun", lat, lon, 0.0)
+    gamma = Proj(CRS("EPSG:32634")).get_factors(lon, lat).meridian_convergence
+    assert float(sun.azimuth_deg) - gamma < 0 < float(sun.altitude_deg)
+    scene = resolve_scene("undeger2009", {"terrain.shadows": True, "terrain.shadow_method": "sweep",
+                                          "moon.enabled": False, "stars.enabled": False})
+    channels, *_ = _timestep(dem, scene, float(jds[k]))
+    got = channels["sun.shadow"] == 1
+    ref = ray_march_shadow(z, dx_m=30.0, dy_m=30.0, azimuth_deg=float(sun.azimuth_deg) - gamma % 360.0,
+                           altitude_deg=float(sun.altitude_deg)) == 1
+    assert ref.sum() > 100
+    assert (got != ref).sum() / ref.sum() < 0.08
+
+
+def test_the_stage_table_counts_every_skipped_starlight():
+    dem = _dem(np.full((6, 7), 300.0), lat=46.0, lon=8.0)  # level ground: the Sun on every cell
+    noons = np.array([float(julian_date(2026, 6, d, 11, 0, 0.0)) for d in (20, 21, 22)])
+    lit = light_dem(dem, resolve_scene("undeger2009", {"skip_negligible": True, "twilight.enabled": True}), noons)
+    assert all("stars" in dict(tp.skipped) for tp in lit.plan.timesteps)
+    assert lit.stages.skipped["light.stars"] == 3
