@@ -110,3 +110,84 @@ def test_the_stage_table_counts_every_skipped_starlight():
     lit = light_dem(dem, resolve_scene("undeger2009", {"skip_negligible": True, "twilight.enabled": True}), noons)
     assert all("stars" in dict(tp.skipped) for tp in lit.plan.timesteps)
     assert lit.stages.skipped["light.stars"] == 3
+
+
+# ----------------------------------------------------------------------------------------------
+# what reaches the cells: shadows zero the direct light only, the sky at twilight, the given
+# extinction, and the stages that run (the user's third ask: unneeded stages are not run)
+# ----------------------------------------------------------------------------------------------
+def test_a_cast_shadow_zeroes_the_direct_light_and_nothing_else():
+    from test_engine_rules import WINTER_NOON, _tower_utm
+
+    dem = _tower_utm()
+    base = {"moon.enabled": False, "stars.enabled": False, "twilight.enabled": True, "terrain.shadow_method": "sweep"}
+    shaded, *_ = _timestep(dem, resolve_scene("undeger2009", {**base, "terrain.shadows": True}), WINTER_NOON)
+    open_, *_ = _timestep(dem, resolve_scene("undeger2009", {**base, "terrain.shadows": False}), WINTER_NOON)
+    sh = shaded["sun.shadow"] == 1
+    assert sh.sum() > 100 and (~sh).sum() > 100
+    assert np.all(shaded["sun.lux"][sh] == 0)
+    np.testing.assert_array_equal(shaded["sun.lux"][~sh], open_["sun.lux"][~sh])
+    np.testing.assert_array_equal(shaded["sky.lux"], open_["sky.lux"])  # the sky still reaches the shade
+    assert np.all(shaded["total.lux"][sh] > 0)
+    assert set(np.unique(shaded["sun.shadow"])) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize("hour", [20.2, 20.6, 2.5])
+def test_level_ground_gets_the_point_chain_s_light_at_twilight(hour):
+    # 46.5°N 8°E around the June solstice: civil and nautical dusk, and a moonlit pre-dawn
+    from geoillum.point import evaluate
+
+    z = np.full((5, 6), 400.0)
+    dem = _dem(z, lat=46.5, lon=8.0)
+    day = 21 if hour > 12 else 22
+    jd = float(julian_date(2026, 6, day, int(hour), int(round((hour % 1) * 60)), 0.0))
+    scene = resolve_scene("undeger2009", {"twilight.enabled": True, "twilight.model": "circular171",
+                                          "skip_negligible": False})
+    channels, terrain, tp = _timestep(dem, scene, jd)
+    assert "sun.sky" in tp.diffuse
+    geom = cell_geometry(dem)
+    lat = float(np.asarray(np.broadcast_to(geom["lat_deg"].values, z.shape))[2, 3])
+    lon = float(np.asarray(np.broadcast_to(geom["lon_deg"].values, z.shape))[2, 3])
+    ref = evaluate(scene, np.array([jd]), np.array([lat]), np.array([lon]), np.array([400.0]))
+    assert float(ref["sun.altitude_deg"][0]) < 0  # the Sun is down: this is the sky's light
+    np.testing.assert_allclose(channels["total.lux"][2, 3], ref["total_horizontal_lux"][0], rtol=2e-5)
+
+
+def test_a_given_extinction_coefficient_is_the_one_used():
+    dem = _dem(np.full((4, 5), 200.0), lat=46.0, lon=8.0)
+    noon = float(julian_date(2026, 12, 21, 11, 30, 0.0))
+    scene = resolve_scene("undeger2009", {"moon.enabled": False, "stars.enabled": False})
+    from geoillum import chain
+
+    own, terrain, tp = _timestep(dem, scene, noon)
+    eph = compute_ephemeris(np.array([noon])).at(0)
+    c = chain.extinction_coefficient(scene)
+    same, _ = engine.light_timestep(terrain, scene, eph, tp, engine.Stages(), extinction_coefficient=c)
+    clear, _ = engine.light_timestep(terrain, scene, eph, tp, engine.Stages(), extinction_coefficient=0.0)
+    np.testing.assert_array_equal(same["sun.lux"], own["sun.lux"])
+    d = engine.directions(terrain, eph, "sun", scene)
+    top = chain.sun_light(scene, eph, d, 0.0)  # no atmosphere: the light above it, on each cell's normal
+    assert np.all(clear["sun.lux"] > 1.2 * own["sun.lux"])
+    np.testing.assert_allclose(clear["sun.lux"], np.asarray(top.normal_lux) * np.asarray(
+        engine.surface.cos_incidence(terrain.normal, top.enu)), rtol=1e-5)
+
+
+def test_only_the_stages_a_timestep_needs_run():
+    dem = _dem(np.full((6, 6), 300.0), lat=46.0, lon=8.0)
+    times = np.array([float(julian_date(2026, 6, 21, h, 0, 0.0)) for h in (11, 23)])  # noon, night
+    scene = resolve_scene("undeger2009", {"twilight.enabled": True, "terrain.shadows": True,
+                                          "terrain.shadow_method": "sweep", "skip_negligible": False})
+    lit = light_dem(dem, scene, times)
+    plans = lit.plan.timesteps
+    calls = lit.stages.calls
+    sun_up = sum("sun" in tp.sources for tp in plans)
+    moon_up = sum("moon" in tp.sources for tp in plans)
+    assert sun_up == 1
+    assert calls["directions.sun"] == calls["light.sun"] == calls["shadows.sun"] == sun_up
+    assert calls.get("shadows.moon", 0) == calls.get("light.moon", 0) == moon_up
+    assert calls["light.sky"] == sum(bool(tp.diffuse) for tp in plans) > 0
+    assert calls["light.stars"] == sum("stars" in tp.sources for tp in plans)
+    assert calls["total"] == len(plans)
+    # and without twilight no sky stage runs at all
+    lit = light_dem(dem, resolve_scene("undeger2009", {"twilight.enabled": False}), times)
+    assert "light.sky" not in lit.stages.calls
