@@ -132,24 +132,26 @@ def test_a_cast_shadow_zeroes_the_direct_light_and_nothing_else():
     assert set(np.unique(shaded["sun.shadow"])) <= {0.0, 1.0}
 
 
-@pytest.mark.parametrize("hour", [20.2, 20.6, 2.5])
-def test_level_ground_gets_the_point_chain_s_light_at_twilight(hour):
-    # 46.5°N 8°E around the June solstice: civil and nautical dusk, and a moonlit pre-dawn
+@pytest.mark.parametrize("hour, sun, parallax", [(20.2, True, False), (20.6, True, False), (2.5, True, True),
+                                                (11.0, False, False), (11.0, False, True), (23.0, False, False)])
+def test_level_ground_gets_the_point_chain_s_light_at_twilight(hour, sun, parallax):
+    # 46.5°N 8°E around the June solstice: civil and nautical dusk and a pre-dawn with the Sun;
+    # the Moon's own sky alone (the Sun disabled) as it rises (-0.9°) and once up (2.7°)
     from geoillum.point import evaluate
 
     z = np.full((5, 6), 400.0)
     dem = _dem(z, lat=46.5, lon=8.0)
-    day = 21 if hour > 12 else 22
+    day = 22 if hour < 3 else 21
     jd = float(julian_date(2026, 6, day, int(hour), int(round((hour % 1) * 60)), 0.0))
     scene = resolve_scene("undeger2009", {"twilight.enabled": True, "twilight.model": "circular171",
-                                          "skip_negligible": False})
+                                          "skip_negligible": False, "sun.enabled": sun, "moon.parallax": parallax})
     channels, terrain, tp = _timestep(dem, scene, jd)
-    assert "sun.sky" in tp.diffuse
+    assert ("sun.sky" if sun else "moon.sky") in tp.diffuse
     geom = cell_geometry(dem)
     lat = float(np.asarray(np.broadcast_to(geom["lat_deg"].values, z.shape))[2, 3])
     lon = float(np.asarray(np.broadcast_to(geom["lon_deg"].values, z.shape))[2, 3])
     ref = evaluate(scene, np.array([jd]), np.array([lat]), np.array([lon]), np.array([400.0]))
-    assert float(ref["sun.altitude_deg"][0]) < 0  # the Sun is down: this is the sky's light
+    assert not sun or float(ref["sun.altitude_deg"][0]) < 0  # the Sun is down: this is the sky's light
     np.testing.assert_allclose(channels["total.lux"][2, 3], ref["total_horizontal_lux"][0], rtol=2e-5)
 
 
