@@ -193,3 +193,43 @@ def test_only_the_stages_a_timestep_needs_run():
     # and without twilight no sky stage runs at all
     lit = light_dem(dem, resolve_scene("undeger2009", {"twilight.enabled": False}), times)
     assert "light.sky" not in lit.stages.calls
+
+
+@pytest.mark.parametrize("sky_view", [False, True])
+def test_the_twilight_sky_on_a_tilted_plane_and_in_a_trench(sky_view):
+    # the sky term is diffuse: a plane tilted by S gets (1 + cos S)/2 of the horizontal value, and
+    # the floor of a V trench with walls at beta only its sky view, cos beta (with terrain.sky_view)
+    from geoillum.point import evaluate
+
+    from test_engine_rules import _plane
+
+    jd = float(julian_date(2026, 6, 21, 17, 35, 0.0))  # civil dusk at 10°E, 0.5°N
+    scene = resolve_scene("undeger2009", {"twilight.enabled": True, "twilight.model": "circular171",
+                                          "skip_negligible": False, "stars.enabled": False, "moon.enabled": False,
+                                          "terrain.sky_view": sky_view})
+    def horizontal_sky(dem):  # the point chain at every cell [lx]
+        geom = cell_geometry(dem)
+        lat = np.broadcast_to(geom["lat_deg"].values, dem.shape).ravel()
+        lon = np.broadcast_to(geom["lon_deg"].values, dem.shape).ravel()
+        el = np.asarray(dem.values, dtype=np.float64).ravel()
+        out = evaluate(scene, np.full(lat.size, jd), lat, lon, el)["total_horizontal_lux"]
+        return np.asarray(out).reshape(dem.shape)
+
+    s = 25.0
+    plane = _plane(s)
+    tilted, terrain, tp = _timestep(plane, scene, jd)
+    assert tp.diffuse == ("sun.sky",) and tp.sources == ()
+    sky_h = horizontal_sky(plane)
+    assert sky_h.min() > 1.0
+    inner = (slice(10, 31), slice(10, 31))
+    want = (1.0 + np.cos(np.radians(s))) / 2.0
+    np.testing.assert_allclose((tilted["sky.lux"] / sky_h)[inner], want, rtol=0, atol=0.02 if sky_view else 1e-5)
+    np.testing.assert_array_equal(tilted["total.lux"], tilted["sky.lux"])
+    if sky_view:
+        beta, cell, ny, nx = 30.0, 30.0, 121, 81
+        x = (np.arange(nx) - nx // 2) * cell
+        z = np.broadcast_to(np.abs(x)[None, :] * np.tan(np.radians(beta)) + 100.0, (ny, nx))
+        dem = make_dem(z, west_deg=10.0, north_deg=0.5, dx_deg=cell / 111320.0, dy_deg=cell / 110574.0)
+        trench, *_ = _timestep(dem, scene, jd)
+        floor = (trench["sky.lux"] / horizontal_sky(dem))[ny // 2, nx // 2]
+        assert floor == pytest.approx(np.cos(np.radians(beta)), abs=0.01)
