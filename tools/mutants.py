@@ -783,11 +783,13 @@ fastest first, up to the first failure. A new test file must be added to a group
 (the driver warns about a `tests/test_*.py` that is in no group and not in `NOT_RUN`). Never run:
 the distributed and tiled-distributed tests (dask clusters; the work happens in subprocesses
 mutmut does not see), the signal tests (subprocesses), the disk-full tests (tmpfs), previews, the
-CLI and config-validation tests and the benchmarks. Left out of one group: in `light`, the three
-raster property tests of `test_hard_cases.py` (random DEMs × scenes, 10–40 s each; the light
-models are reached by the point tests, far cheaper per survivor; `surface`, `plan` and `engine`
-keep them); in `shadows`, the ray-march comparisons on real DEMs at the Sun's 2° and 5°
-(two minutes together, which each survivor reaching them would pay; the 10° cases stay).
+CLI and config-validation tests and the benchmarks. Left out of some groups: in `light`, `plan`
+and `engine`, the three raster property tests of `test_hard_cases.py` (random DEMs × scenes,
+10–40 s each, which each survivor reaching them would pay; the light models are reached by the
+point tests, the plan by its decision and soundness tests, the engine by `test_independent_cells`
+and `test_engine_rules`/`test_engine_edges`; `surface` and the terrain groups keep them); in
+`shadows`, the ray-march comparisons on real DEMs at the Sun's 2° and 5° (two minutes together;
+the 10° cases stay).
 
 Hypothesis runs with its `ci` profile (derandomized, no example database), so every mutant meets
 the same examples. A mutant's time limit is mutmut's: 15 × (its tests' time + 1 s) of wall time.
