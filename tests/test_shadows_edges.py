@@ -115,3 +115,12 @@ def test_the_pair_at_a_line_family_tie_keeps_every_knob():
         # and the knobs matter here: the defaults give other horizons
         a_default = horizon_tangent_frame(z, dxr, dy, 30.0 * q, 900.0, True, EARTH_RADIUS_M)
         assert np.abs(a_default - a).max() > 1e-4
+
+
+def test_the_search_distance_must_be_positive():
+    z = _rough((8, 9), seed=5)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(InputError, match=r"max_distance_m must be > 0 \[m\] or None \(unlimited\)"):
+            horizon_angles(z, dx_m=10.0, dy_m=10.0, max_distance_m=bad)
+    # half a metre is a search distance (shorter than a cell: no terrain in reach but the near field's)
+    assert horizon_angles(z, dx_m=10.0, dy_m=10.0, n_sectors=4, max_distance_m=0.5).shape == (4, 8, 9)
