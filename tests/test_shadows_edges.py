@@ -124,3 +124,14 @@ def test_the_search_distance_must_be_positive():
             horizon_angles(z, dx_m=10.0, dy_m=10.0, max_distance_m=bad)
     # half a metre is a search distance (shorter than a cell: no terrain in reach but the near field's)
     assert horizon_angles(z, dx_m=10.0, dy_m=10.0, n_sectors=4, max_distance_m=0.5).shape == (4, 8, 9)
+
+
+@pytest.mark.parametrize("dy", [0.0, -30.0, float("nan"), float("inf")])
+def test_the_grid_check_refuses_a_bad_row_spacing_north_south(dy):
+    with pytest.raises(InputError, match=r"dy_m must be finite and > 0 \[m\]"):
+        horizon_along(np.zeros((4, 6)), dx_m=10.0, dy_m=dy, azimuth_deg=0.0)
+
+
+def test_a_sub_metre_grid_is_a_grid():
+    z = _rough((10, 12), seed=6, scale=0.01)
+    assert np.all(np.isfinite(horizon_along(z, dx_m=0.5, dy_m=0.25, azimuth_deg=45.0)))
