@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import engine
+from geoillum import chain, engine, surface
 from geoillum.accuracy.harness import light_dem, make_dem
 from geoillum.ephemeris import compute_ephemeris, source_direction
 from geoillum.scene import resolve_scene
@@ -159,8 +159,6 @@ def test_a_given_extinction_coefficient_is_the_one_used():
     dem = _dem(np.full((4, 5), 200.0), lat=46.0, lon=8.0)
     noon = float(julian_date(2026, 12, 21, 11, 30, 0.0))
     scene = resolve_scene("undeger2009", {"moon.enabled": False, "stars.enabled": False})
-    from geoillum import chain
-
     own, terrain, tp = _timestep(dem, scene, noon)
     eph = compute_ephemeris(np.array([noon])).at(0)
     c = chain.extinction_coefficient(scene)
@@ -171,7 +169,7 @@ def test_a_given_extinction_coefficient_is_the_one_used():
     top = chain.sun_light(scene, eph, d, 0.0)  # no atmosphere: the light above it, on each cell's normal
     assert np.all(clear["sun.lux"] > 1.2 * own["sun.lux"])
     np.testing.assert_allclose(clear["sun.lux"], np.asarray(top.normal_lux) * np.asarray(
-        engine.surface.cos_incidence(terrain.normal, top.enu)), rtol=1e-5)
+        surface.cos_incidence(terrain.normal, top.enu)), rtol=1e-5)
 
 
 def test_only_the_stages_a_timestep_needs_run():

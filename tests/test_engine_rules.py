@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 from geoillum import engine
-from geoillum.accuracy.harness import make_dem
+from geoillum.accuracy.harness import light_dem, make_dem
 from geoillum.engine import Stages, light_timestep
 from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.job import coarse_grid, prepare_terrain
-from geoillum.plan import make_plan
+from geoillum.job import prepare_terrain
 from geoillum.scene import resolve_scene
 from geoillum.terrain import cell_geometry
 from geoillum.timescale import julian_date
@@ -130,17 +129,14 @@ def test_the_lunar_parallax_option_moves_the_moon_only():
 # light_timestep: starlight and airglow on tilted cells, with and without the sky view; nodata
 # ----------------------------------------------------------------------------------------------
 def _timestep(dem, scene, jd=JD):
-    eph_all = compute_ephemeris(np.array([jd]), delta_t=scene["delta_t"])
-    geom = cell_geometry(dem)
-    ny, nx = dem.shape
-    lat2 = np.broadcast_to(geom["lat_deg"].values, (ny, nx))
-    lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
-    clat, clon, half = coarse_grid(geom, ny, nx)
-    plan = make_plan(scene, eph_all, coarse_lat=clat, coarse_lon=clon, half_diag_deg=half,
-                     centre_lat=float(lat2[ny // 2, nx // 2]), centre_lon=float(lon2[ny // 2, nx // 2]))
-    terrain = prepare_terrain(dem, scene, Stages(), geometry=geom)
-    channels, _ = light_timestep(terrain, scene, eph_all.at(0), plan.timesteps[0], Stages())
-    return channels, terrain, plan.timesteps[0]
+    """The engine's own channels of one timestep, planned as a run plans it (the harness), but
+    straight from ``light_timestep``: the harness masks nodata itself, and the nodata rule here is
+    the engine's."""
+    lit = light_dem(dem, scene, np.array([jd]))
+    tp = lit.plan.timesteps[0]
+    eph = compute_ephemeris(np.array([jd]), delta_t=scene["delta_t"]).at(0)
+    channels, _ = light_timestep(lit.terrain, scene, eph, tp, Stages())
+    return channels, lit.terrain, tp
 
 
 def _plane(slope_deg, shape=(41, 41), cell_m=30.0):

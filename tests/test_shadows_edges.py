@@ -6,13 +6,12 @@ between public functions and the rules in their docstrings.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
 
 from geoillum.errors import InputError
-from geoillum.terrain.horizons import _lines, horizon_tangent_frame, horizon_tangent_pair
+from geoillum.terrain.horizons import horizon_tangent_frame, horizon_tangent_pair
 from geoillum.terrain.shadows import (
     EARTH_RADIUS_M,
     horizon_along,
@@ -21,10 +20,7 @@ from geoillum.terrain.shadows import (
     shadow_sweep,
 )
 
-
-def _rough(shape, seed, scale=3.0):
-    rng = np.random.default_rng(seed)
-    return np.cumsum(np.cumsum(rng.normal(0.0, 1.0, shape), 0), 1) * scale
+from test_shadows_rules import _rough, _tie_spacing
 
 
 def test_the_sweep_s_circular_mean_wraps_negative_means_into_a_turn():
@@ -90,23 +86,10 @@ def test_the_pair_at_a_line_family_tie_keeps_every_knob():
     # defaults (near field, sub-steps, anchoring): the two single sweeps the pair falls back to get them
     z = _rough((50, 60), seed=12)
     dy = 30.0
-    d0 = dy * math.tan(math.radians(30.0))
-    ulp = np.spacing(d0)
-
-    def ties(dx):
-        dxr = np.full(z.shape[0], dx)
-        out = []
-        for q in range(12):
-            flat, flip = _lines(z, dxr, dy, 30.0 * q, (7, 3))[:2]
-            if flip and _lines(z, dxr, dy, 30.0 * q + 180.0, (7, 3))[:2] != (flat, False):
-                out.append(q)
-        return out
-
-    dx = next((d0 + k * ulp for k in (0, -1, 1, -2, 2, -3, 3) if ties(d0 + k * ulp)), None)
-    assert dx is not None
+    dx, ties = _tie_spacing(z, dy, origin=(7, 3))
     dxr = np.full(z.shape[0], dx)
     kw = dict(near=1, sub_rows=1, sub_steps=2, origin=(7, 3))
-    for q in ties(dx):
+    for q in ties:
         a, b = horizon_tangent_pair(z, dxr, dy, 30.0 * q, 900.0, True, EARTH_RADIUS_M, **kw)
         np.testing.assert_allclose(a, horizon_tangent_frame(z, dxr, dy, 30.0 * q, 900.0, True, EARTH_RADIUS_M, **kw),
                                    atol=2e-6, rtol=0)

@@ -299,24 +299,38 @@ def test_raster_input_errors(sector_horizons):
 # ----------------------------------------------------------------------------------------------
 # the paired sector sweep where opposite azimuths fall in different line families
 # ----------------------------------------------------------------------------------------------
+def _tie_spacing(z, dy, origin=(0, 0)):
+    """An east-west spacing dx = dy tan 30° (or a float neighbour: the mean of dx rounds) at which
+    some 30°-multiple azimuth q sits at a line-family tie that the paired sweep must fall back on
+    (flipped lines whose opposite azimuth rounds into the other family); returns (dx, [q, ...])."""
+    from geoillum.terrain.horizons import _lines
+
+    def ties(dx):
+        dxr = np.full(z.shape[0], dx)
+        out = []
+        for q in range(12):
+            flat, flip = _lines(z, dxr, dy, 30.0 * q, origin)[:2]
+            if flip and _lines(z, dxr, dy, 30.0 * q + 180.0, origin)[:2] != (flat, False):
+                out.append(q)
+        return out
+
+    d0 = dy * math.tan(math.radians(30.0))
+    ulp = np.spacing(d0)
+    for dx in (d0 + k * ulp for k in (0, -1, 1, -2, 2, -3, 3)):
+        if ties(dx):
+            return float(dx), ties(dx)
+    raise AssertionError("no sector of this grid is at a line-family tie (the case the tie tests are for)")
+
+
 def test_paired_sectors_at_a_line_family_tie_equal_single_sweeps():
     # cells with dx = dy tan 30°: the 30° and 210° sectors sit exactly on the boundary between
     # row-stepping and column-stepping lines, and rounding puts the two in different families
-    from geoillum.terrain.horizons import _lines, horizon_tangent_frame, horizon_tangent_pair
+    from geoillum.terrain.horizons import horizon_tangent_frame, horizon_tangent_pair
     from geoillum.terrain.shadows import SECTOR_NEAR_CELLS, SECTOR_SUB_STEPS
 
     z = _rough((50, 60), seed=12)
     dy = 30.0
-
-    def ties(dx):
-        dxr = np.full(z.shape[0], dx)
-        return [q for q in range(12) if _lines(z, dxr, dy, 30.0 * q, (0, 0))[1]
-                and _lines(z, dxr, dy, 30.0 * q + 180.0, (0, 0))[:2] != (_lines(z, dxr, dy, 30.0 * q, (0, 0))[0], False)]
-
-    d0 = dy * math.tan(math.radians(30.0))  # and its float neighbours (the mean of dx rounds)
-    ulp = np.spacing(d0)
-    dx = next((d0 + k * ulp for k in (0, -1, 1, -2, 2, -3, 3) if ties(d0 + k * ulp)), None)
-    assert dx is not None, "no sector of this grid is at a line-family tie (the case this test is for)"
+    dx, ties = _tie_spacing(z, dy)
     dxr = np.full(z.shape[0], dx)
     kw = dict(near=SECTOR_NEAR_CELLS, sub_rows=1, sub_steps=SECTOR_SUB_STEPS)
     single = [horizon_tangent_frame(z, dxr, dy, 30.0 * q, 1500.0, True, EARTH_RADIUS_M, **kw) for q in range(12)]
@@ -324,7 +338,7 @@ def test_paired_sectors_at_a_line_family_tie_equal_single_sweeps():
     for q in range(12):
         np.testing.assert_allclose(hz[q], single[q], atol=2e-6, rtol=0, err_msg=f"sector {q}")
     # the pair asked directly at every tie (also the azimuths past 180° that the sectors never ask)
-    for q in ties(dx):
+    for q in ties:
         a, b = horizon_tangent_pair(z, dxr, dy, 30.0 * q, 1500.0, True, EARTH_RADIUS_M, **kw)
         np.testing.assert_allclose(a, single[q], atol=2e-6, rtol=0, err_msg=f"pair at {30 * q} deg")
         np.testing.assert_allclose(b, single[(q + 6) % 12], atol=2e-6, rtol=0, err_msg=f"pair at {30 * q} deg")

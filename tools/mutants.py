@@ -248,10 +248,7 @@ def function_sources(text: str) -> dict[str, str]:
 
 def changed_functions(path: str, since: str) -> set[str]:
     """Functions of ``path`` whose source differs between commit ``since`` and the working tree."""
-    try:
-        old = function_sources(_git("show", f"{since}:{path}"))
-    except Exception:  # not in that commit: every function is new
-        old = {}
+    old = function_sources(_git("show", f"{since}:{path}"))  # "" if not in that commit: every function is new
     new = function_sources((ROOT / path).read_text())
     return {f for f, src in new.items() if old.get(f) != src}
 
