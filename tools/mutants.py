@@ -166,12 +166,12 @@ GROUPS: dict[str, Group] = {
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
     # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
     "geometry": _g(["geoillum/terrain/geometry.py"],
-                   ["tests/test_terrain_geometry.py", "tests/test_geometry_rules.py", "tests/test_terrain_readers.py",
-                    "tests/test_synthetic_terrain.py",
+                   ["tests/test_terrain_geometry.py", "tests/test_geometry_rules.py", "tests/test_geometry_edges.py",
+                    "tests/test_terrain_readers.py", "tests/test_synthetic_terrain.py",
                     "tests/test_terrain_normals.py"]),
     "normals": _g(["geoillum/terrain/normals.py"],
-                  ["tests/test_terrain_normals.py", "tests/test_normals_rules.py", "tests/test_synthetic_terrain.py",
-                   ROTATION]),
+                  ["tests/test_terrain_normals.py", "tests/test_normals_rules.py", "tests/test_normals_edges.py",
+                   "tests/test_synthetic_terrain.py", ROTATION]),
     "shadows": _g(["geoillum/terrain/horizons.py", "geoillum/terrain/shadows.py"],
                   ["tests/test_horizons.py", "tests/test_shadows.py", "tests/test_shadows_rules.py",
                    "tests/test_shadows_edges.py", "tests/test_synthetic_terrain.py", ROTATION],

@@ -110,10 +110,11 @@ def geodesic_row_spacing_m(lat_deg, dlon_deg, dlat_deg, *, a_m=WGS84_A_M, f=WGS8
     dy_m : ndarray — geodesic distance between ``lat - dlat/2`` and ``lat + dlat/2`` on a
         meridian [m] (the row-to-row step centred on the row; clipped at the poles)
     """
-    lat = np.clip(np.asarray(lat_deg, dtype=np.float64).ravel(), -90.0, 90.0)
+    # (a latitude past a pole is clipped onto it where the rows are evaluated exactly)
+    lat = np.asarray(lat_deg, dtype=np.float64).ravel()
     dlon, half = abs(float(dlon_deg)), abs(float(dlat_deg)) / 2
     inner = np.abs(lat) < 90.0 - 2 * half  # rows whose spacing has the small-arc shape
-    if lat.size <= exact_rows or inner.sum() < 2:
+    if lat.size <= exact_rows or inner.sum() < 3:  # (an interpolation needs 3 nodes to check)
         dx, dy = _geodesic_row_spacing_exact(lat, dlon, half, a_m, f)
         return dx.reshape(np.shape(lat_deg)), dy.reshape(np.shape(lat_deg))
     rho, nu = radii_of_curvature_m(lat, a_m=a_m, f=f)
