@@ -50,14 +50,13 @@ SCHEMA_ID = "https://geoillum.invalid/schema/geoillum-config.schema.json"
 
 
 def _layers(model: OutputModel, scene: Scene) -> tuple[str, ...]:
+    """The layers written: the config's, or by default every channel of the scene's pipeline
+    (the lux of each light stage, total.lux, luminance, the shadow masks)."""
     if model.layers is not None:
         return tuple(model.layers)
-    lux = [name for name, need in OUTPUT_LAYERS.items()
-           if name.endswith(".lux") and name != "total.lux" and all(scene[k] for k in need)]
-    shadows = [name for name, need in OUTPUT_LAYERS.items()
-               if name.endswith(".shadow") and all(scene[k] for k in need)]
-    return tuple(lux + ["total.lux", "luminance"] + shadows)
+    from .pipeline import compile_scene
 
+    return tuple(c.name for c in compile_scene(scene).channels)
 
 
 # ============================================================================ RunConfig

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import chain, surface
+from . import surface
 from .coordinates import enu_array
 from .ephemeris import Ephemeris, SourceDirection, source_direction
+from .pipeline import Pipeline, as_pipeline
+from .pipeline.light import full32 as _full32
 from .plan import TimestepPlan
-from .scene import Scene
-
 
 
 class Stages:
@@ -74,17 +74,18 @@ class PreparedTerrain:
         return self.elevation_m.shape
 
 
-def directions(terrain: PreparedTerrain, eph: Ephemeris, source: str, scene: Scene, *,
+def directions(terrain: PreparedTerrain, eph: Ephemeris, source: str, scene, *,
                azimuth: bool = False) -> SourceDirection:
-    """A source's direction at every cell, by the scene's ``directions`` choice."""
-    kw = dict(parallax=scene["moon.parallax"] and source == "moon", refraction=scene["refraction"])
-    mode = scene["directions"]
-    if mode == "per_cell":
+    """A source's direction at every cell, where the scene's ``directions`` choice evaluates it
+    (``scene``: a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`)."""
+    d = as_pipeline(scene).directions
+    kw = d.options(source)
+    if d.mode == "per_cell":
         return source_direction(eph, source, terrain.lat_deg, terrain.lon_deg, terrain.elevation_m,
                                 azimuth=azimuth, dtype=np.float32, **kw)
-    if mode == "per_tile":
+    if d.mode == "per_tile":
         return source_direction(eph, source, terrain.centre_lat_deg, terrain.centre_lon_deg, 0.0, **kw)
-    return _coarse_directions(terrain, eph, source, scene["directions_grid_step"], kw)
+    return _coarse_directions(terrain, eph, source, d.grid_step, kw)
 
 
 def _coarse_index(n, step):
@@ -131,98 +132,52 @@ def _coarse_directions(terrain, eph, source, step, kw):
     return SourceDirection(enu=full, altitude_deg=alt, true_altitude_deg=true_alt, azimuth_deg=az, distance_km=dist)
 
 
-def _shadow(terrain: PreparedTerrain, scene: Scene, d: SourceDirection):
-    from .terrain import shadows as sh
+@dataclass
+class Block:
+    """What a stage's :meth:`~geoillum.pipeline.LightStage.compute` sees: one block at one timestep."""
 
-    grid_az = np.mod(d.azimuth_deg + terrain.convergence_deg, 360.0)
-    if scene["terrain.shadow_method"] == "sectors":
-        return sh.shadow_from_horizons(terrain.horizons, azimuth_deg=grid_az, altitude_deg=d.altitude_deg)
-    # an exact sweep walks one azimuth across the tile: use the tile-centre direction
-    return sh.shadow_sweep(terrain.elevation_m, dx_m=terrain.dx_m, dy_m=terrain.dy_m,
-                           azimuth_deg=float(np.mean(grid_az)), altitude_deg=float(np.mean(d.altitude_deg)),
-                           max_distance_m=scene["terrain.max_distance_km"] * 1000.0)
+    terrain: PreparedTerrain
+    pipeline: Pipeline
+    eph: Ephemeris
+    tplan: TimestepPlan
+    timer: Stages
+    c: float  #: extinction coefficient of Eq. 15
+    dirs: dict  #: source -> SourceDirection computed so far
+
+    def direction(self, source: str, *, azimuth: bool = False) -> SourceDirection:
+        return directions(self.terrain, self.eph, source, self.pipeline, azimuth=azimuth)
 
 
-def light_timestep(terrain: PreparedTerrain, scene: Scene, eph: Ephemeris, tplan: TimestepPlan,
+def light_timestep(terrain: PreparedTerrain, scene, eph: Ephemeris, tplan: TimestepPlan,
                    stages: Stages, *, extinction_coefficient: float | None = None):
-    """Light every cell at one timestep.  Returns ``(channels, skipped)``.
+    """Light every cell at one timestep: run the light stages the timestep plan keeps.
 
-    ``channels`` maps channel names (``sun.lux``, ``moon.lux``, ``stars.lux``, ``sky.lux``,
-    ``sun.shadow``, ``total.lux``, ``luminance``) to float32 (ny, nx) arrays; nodata cells are
-    NaN.  ``skipped`` lists ``(stage, reason)`` pairs decided at run time (none so far: every
-    decision is the plan's, so a tiled run decides exactly as a whole-tile run).
+    ``scene`` is a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`.  Returns
+    ``(channels, skipped)``: ``channels`` maps channel names (``sun.lux``, ``moon.lux``,
+    ``stars.lux``, ``sky.lux``, ``sun.shadow``, ``total.lux``, ``luminance``) to float32 (ny, nx)
+    arrays, NaN on nodata cells; ``skipped`` lists ``(stage, reason)`` pairs decided at run time
+    (none: every decision is the plan's, so a tiled run decides exactly as a whole-tile run).
     """
+    pipeline = as_pipeline(scene)
     shape = terrain.shape
-    c = chain.extinction_coefficient(scene) if extinction_coefficient is None else extinction_coefficient
-    ne, nn, nu = terrain.normal
+    c = pipeline.atmosphere.extinction_coefficient() if extinction_coefficient is None else extinction_coefficient
+    blk = Block(terrain, pipeline, eph, tplan, stages, c, {})
     out: dict[str, np.ndarray] = {}
-    skipped: list = []
     total = np.zeros(shape, dtype=np.float32)  # the output precision; see plan.FLOAT32_HALF_ULP
-    dirs: dict[str, SourceDirection] = {}
-    for s in ("sun", "moon"):
-        if s not in tplan.sources:
+    planned_skips = dict(tplan.skipped)
+    for stage in pipeline.light:  # in summation order: the stars last (see geoillum.plan)
+        if not stage.runs(tplan):
+            if any(p in planned_skips for p in stage.parts):
+                stages.skip(f"light.{stage.name}")
             continue
-        with stages(f"directions.{s}"):
-            d = directions(terrain, eph, s, scene, azimuth=s in tplan.shadows)
-            dirs[s] = d
-        with stages(f"light.{s}"):
-            light = chain.sun_light(scene, eph, d, c) if s == "sun" else chain.moon_light(scene, eph, d, c)
-            cos_t = surface.cos_incidence((ne, nn, nu), light.enu)  # Eq. 20
-            e = surface.lambert_lux(light.normal_lux, cos_t)
-        if s in tplan.shadows:
-            with stages(f"shadows.{s}"):
-                shadow = _shadow(terrain, scene, d)  # 1 shadow, 0 lit, 255 nodata
-                e = e * (shadow == 0)
-                out[f"{s}.shadow"] = (shadow == 1).astype(np.float32)
-        e = _full32(e, shape)
-        out[f"{s}.lux"] = e
-        total += e
-    if tplan.diffuse:
-        with stages("light.sky"):
-            # sky light varies across a tile like its source's altitude: per cell, like the direct light
-            sun_d = dirs.get("sun") or directions(terrain, eph, "sun", scene)
-            moon_d = dirs.get("moon") or directions(terrain, eph, "moon", scene)
-            terms = chain.diffuse_horizontal(scene, eph, sun_d if "sun.sky" in tplan.diffuse else None,
-                                             moon_d if "moon.sky" in tplan.diffuse else None, shape)
-            sky_h = sum(np.asarray(v) for k, v in terms.items() if k in ("sun.sky", "moon.sky"))
-            sky = surface.diffuse_on_tilt_lux(np.broadcast_to(sky_h, shape), normal_up=nu, sky_view=terrain.sky_view)
-            out["sky.lux"] = sky = _full32(sky, shape)
-            total += sky
-    if "stars" in tplan.sources:
-        with stages("light.stars"):
-            e = _stars(scene, terrain, c)
-            out["stars.lux"] = e = _full32(e, shape)
-            total += e
-    elif "stars" in dict(tplan.skipped):
-        stages.skip("light.stars")
+        lux, chans = stage.compute(blk)
+        out.update(chans)
+        if lux is not None:
+            total += lux
     with stages("total"):
         out["total.lux"] = total
         out["luminance"] = surface.luminance_cd_m2(total, k_norm=terrain.k_norm).astype(np.float32)  # Eq. 21
         if not terrain.valid.all():
             for v in out.values():
                 v[~terrain.valid] = np.nan
-    return out, skipped
-
-
-def _full32(a, shape):
-    """A writable float32 array of ``shape`` holding ``a`` (no copy when it already is one)."""
-    a = np.asarray(a)
-    if a.shape == shape and a.dtype == np.float32 and a.flags.writeable:
-        return a
-    out = np.empty(shape, dtype=np.float32)
-    out[...] = a
-    return out
-
-
-def _stars(scene, terrain, c):
-    """Starlight on every cell [lux]: Eq. 14 from the zenith, or the airglow background (diffuse)."""
-    ne, nn, nu = terrain.normal
-    if scene["stars.model"] == "airglow":
-        from . import nightsky
-
-        bg = float(nightsky.night_background_horizontal_lux())
-        return surface.diffuse_on_tilt_lux(bg, normal_up=nu, sky_view=terrain.sky_view)
-    e_dn = float(chain.stars_light(scene, (), c).normal_lux)  # Eq. 14 + Eq. 15 at the zenith
-    if scene["terrain.sky_view"] and terrain.sky_view is not None:
-        return e_dn * terrain.sky_view
-    return surface.lambert_lux(e_dn, nu)  # Eq. 20 with the zenith direction: cos θ = normal_up
+    return out, []

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
-from .chain import extinction_coefficient
 from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
 from .ephemeris import compute_ephemeris
 from .errors import DEMError, InputError, OutputError
 from .plan import RunPlan, make_plan
+from .pipeline import as_pipeline
 from .scene import Scene
 from .timescale import jd_to_iso
 from .io import safety
@@ -80,14 +80,16 @@ def load_dem(spec, *, crs=None, bbox=None):
     return open_dem(spec, crs=crs, bbox=bbox)
 
 
-def prepare_terrain(dem, scene: Scene, stages: Stages, *, geometry=None, k_norm=1.0) -> PreparedTerrain:
-    """Geometry, normals and (when the plan asks) horizons and sky view of a DEM — once per run."""
+def prepare_terrain(dem, scene, stages: Stages, *, geometry=None, k_norm=1.0) -> PreparedTerrain:
+    """Geometry, normals and (when the scene's terrain plan asks) horizons and sky view of a DEM —
+    once per run.  ``scene``: a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`."""
     from .terrain import cell_geometry, normals
 
+    tp = as_pipeline(scene).terrain
     with stages("terrain.geometry"):
         geom = geometry if geometry is not None else cell_geometry(dem)
     with stages("terrain.normals"):
-        nrm = normals(dem, method=scene["terrain.normals"], geometry=geom)
+        nrm = normals(dem, method=tp.normals_method, geometry=geom)
     elev = np.asarray(dem.values, dtype=np.float32)
     valid = np.isfinite(elev)
     if not valid.any():
@@ -110,7 +112,7 @@ def prepare_terrain(dem, scene: Scene, stages: Stages, *, geometry=None, k_norm=
         convergence_deg=conv if np.ptp(conv) > 1e-6 else float(conv.flat[0]),
         dx_m=dx, dy_m=float(np.mean(dy)), k_norm=k_norm,
     )
-    if (scene["terrain.shadows"] and scene["terrain.shadow_method"] == "sectors") or scene["terrain.sky_view"]:
+    if tp.horizons:
         from .terrain import shadows as sh
         from .tiling import Window, horizon_angles_blocked
 
@@ -118,12 +120,11 @@ def prepare_terrain(dem, scene: Scene, stages: Stages, *, geometry=None, k_norm=
             # on the global block lattice of geoillum.tiling, so that tiled runs are bit-identical
             t.horizons = horizon_angles_blocked(lambda w: elev[w.slices], elev.shape, Window(0, ny, 0, nx),
                                                 dx_rows_m=_row_dx(dx, ny), dy_m=t.dy_m,
-                                                n_sectors=scene["terrain.sectors"],
-                                                max_distance_m=scene["terrain.max_distance_km"] * 1000.0)
-        if scene["terrain.sky_view"]:
+                                                n_sectors=tp.sectors, max_distance_m=tp.max_distance_m)
+        if tp.sky_view:
             with stages("terrain.sky_view"):
                 t.sky_view = sh.sky_view_factor(t.horizons, slope_deg=t.slope_deg, aspect_deg=t.aspect_deg)
-    if scene["terrain.shadows"]:
+    if tp.shadows:
         t.dx_m = _row_dx(dx, ny)
     return t
 
@@ -232,7 +233,7 @@ def plan_run(cfg, dem, geom, stages: Stages):
 
     check_preview_times(cfg, jd)  # a preview time the run lacks is refused before any terrain work
     with stages("ephemeris"):
-        eph = compute_ephemeris(jd, delta_t=scene["delta_t"])
+        eph = compute_ephemeris(jd, delta_t=as_pipeline(scene).delta_t)
     clat_g, clon_g, half = coarse_grid(geom, ny, nx)
     with stages("plan"):
         plan = make_plan(scene, eph, coarse_lat=clat_g, coarse_lon=clon_g, half_diag_deg=half,
@@ -324,14 +325,14 @@ def output_targets(cfg, js: JobStart) -> list:
     return targets
 
 
-def horizon_block(scene: Scene, geom, ny: int) -> int:
+def horizon_block(scene, geom, ny: int) -> int:
     """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.tiling`)."""
     from . import tiling
 
     dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
     dy_mean = float(np.mean(np.asarray(geom["dy_m"].values, dtype=np.float64)))
     return tiling.horizon_block_cells(tiling.horizon_halo_cells(
-        scene["terrain.max_distance_km"] * 1000.0, dx_rows_m=dx_rows, dy_m=dy_mean))
+        as_pipeline(scene).terrain.max_distance_m, dx_rows_m=dx_rows, dy_m=dy_mean))
 
 
 def tile_set(cfg, js: JobStart):
@@ -425,7 +426,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
     else:
         terrain = backend.prepare(cfg, dem, geom, plan, eph, stages, k_norm=k_norm, cache=cache, summary=summary)
     layers = _layers(out, plan)
-    c = extinction_coefficient(scene)
+    c = as_pipeline(scene).atmosphere.extinction_coefficient()
     # with tiles the night summary is each tile's own, made when the tile is finished
     night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None
     hours = durations_h(jd)
@@ -531,8 +532,8 @@ def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
     return names == want and all(h.get("geoillum:fingerprint") == fp for h in headers)
 
 
-def _albedo(scene: Scene, dem):
-    alb = scene["surface.albedo"]
+def _albedo(scene, dem):
+    alb = as_pipeline(scene).albedo
     if isinstance(alb, str):
         from .terrain import open_dem
 
@@ -561,18 +562,15 @@ def _complete(channels, plan, tp, shape, layers):
     skipped term cannot change it).  The header's ``geoillum:skipped`` says which and why.
     """
     negligible = tp.negligible
+    pipeline = plan.pipeline or as_pipeline(plan.scene)
     full = {}
     for ch in plan.channels:
         if ch in channels:
             full[ch] = channels[ch]
         else:
-            stages = CHANNEL_STAGES.get(ch, (ch.split(".")[0],))
+            stages = pipeline.channel_parts(ch)
             full[ch] = np.full(shape, np.nan if negligible & set(stages) else 0.0, dtype=np.float32)
     return {k: v for k, v in full.items() if k in layers or k == "total.lux"}
-
-
-#: the plan's stages that fill a channel (the others: the channel's source, ``moon.lux`` ← ``moon``)
-CHANNEL_STAGES = {"sky.lux": ("sun.sky", "moon.sky")}
 
 
 def _part_attrs(tp, skipped):

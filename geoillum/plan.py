@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .ephemeris import Ephemeris, source_direction
+from .pipeline import Pipeline, as_pipeline
+from .pipeline.light import NEGLIGIBLE
 from .scene import Scene
 from .timescale import jd_to_iso
 
@@ -34,7 +36,6 @@ DIRECTION_MARGIN_DEG = 0.05
 #: a/√(1−e²) [km]; moving that far turns the topocentric Moon by ≤ R/(d − R) besides [rad]
 PARALLAX_RADIUS_KM = 6399.594
 FLOAT32_HALF_ULP = 2.0 ** -24  #: y·2⁻²⁴ is 0.5–1 ulp of a float32 y; see :func:`half_ulp32`
-NEGLIGIBLE = "negligible"  #: how the reason of a stage skipped as negligible starts
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class RunPlan:
     terrain_stages: tuple  #: ("geometry", "normals", "horizons", "sky_view")
     timesteps: tuple  #: TimestepPlan per instant
     channels: tuple  #: every channel any timestep part may hold
+    pipeline: Pipeline | None = None  #: the compiled scene the plan was made from
 
     def describe(self) -> str:
         lines = [f"scene preset {self.scene.preset}; terrain stages: {', '.join(self.terrain_stages)}",
@@ -76,7 +78,7 @@ class RunPlan:
         return "\n".join(lines)
 
 
-def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, half_diag_deg, scene: Scene):
+def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, half_diag_deg, scene):
     """(max, min) apparent altitude of a source over a tile, from a coarse grid + margin [deg].
 
     Every cell is within ``half_diag_deg`` of arc of a coarse node (:func:`geoillum.job.coarse_grid`).
@@ -86,18 +88,20 @@ def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, ha
     So the coarse extremes ± that arc ± :data:`DIRECTION_MARGIN_DEG` bound every cell's true
     altitude.  Refraction raises an altitude monotonically, so it is applied to the bounds, not
     to the nodes: applied first, its taper below −1° (slope 4/3) would outgrow the arc.
+    ``scene`` is a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`.
     """
-    parallax = scene["moon.parallax"] and source == "moon"
+    dirs = as_pipeline(scene).directions
+    parallax = dirs.options(source)["parallax"]
     d = source_direction(eph, source, coarse_lat, coarse_lon, 0.0, parallax=parallax, refraction="none",
                          azimuth=False)
     alt = d.true_altitude_deg
     stretch = 1.0 + PARALLAX_RADIUS_KM / (float(eph.moon_distance_km) - PARALLAX_RADIUS_KM) if parallax else 1.0
     margin = stretch * half_diag_deg + DIRECTION_MARGIN_DEG
     hi, lo = float(np.max(alt)) + margin, float(np.min(alt)) - margin
-    if scene["refraction"] != "none":
+    if dirs.refraction != "none":
         from .coordinates import refraction_deg
 
-        hi, lo = (h + float(refraction_deg(np.clip(h, -90.0, 90.0), model=scene["refraction"])) for h in (hi, lo))
+        hi, lo = (h + float(refraction_deg(np.clip(h, -90.0, 90.0), model=dirs.refraction)) for h in (hi, lo))
     return hi, lo
 
 
@@ -121,114 +125,57 @@ def half_ulp32(floor_lux: float) -> float:
     return limit
 
 
-def make_plan(scene: Scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag_deg: float,
+@dataclass
+class PlanContext:
+    """What a stage's :meth:`~geoillum.pipeline.LightStage.decide` sees at one timestep."""
+
+    pipeline: Pipeline
+    eph: Ephemeris  #: the timestep's ephemeris
+    coarse_lat: np.ndarray
+    coarse_lon: np.ndarray
+    half_diag_deg: float
+    sources: list = field(default_factory=list)
+    diffuse: list = field(default_factory=list)
+    shadows: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    _bounds: dict = field(default_factory=dict)
+
+    def bounds(self, source: str) -> tuple:
+        """(max, min) apparent altitude of ``source`` over the tile [deg] (:func:`tile_altitude_bounds`)."""
+        if source not in self._bounds:
+            self._bounds[source] = tile_altitude_bounds(self.eph, source, self.coarse_lat, self.coarse_lon,
+                                                        self.half_diag_deg, self.pipeline)
+        return self._bounds[source]
+
+    def floor_lux(self, asking) -> float:
+        """Light every cell gets from the stages other than ``asking`` [lux] (a lower bound)."""
+        return sum(st.floor_lux(self) for st in self.pipeline.light if st is not asking)
+
+
+def make_plan(scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag_deg: float,
               centre_lat: float, centre_lon: float) -> RunPlan:
-    """Build the stage plan for all timesteps of a run (cheap: coarse grid only)."""
-    terrain = ["geometry", "normals"]
-    if (scene["terrain.shadows"] and scene["terrain.shadow_method"] == "sectors") or scene["terrain.sky_view"]:
-        terrain.append("horizons")
-    if scene["terrain.sky_view"]:
-        terrain.append("sky_view")
-    enabled = [s for s in ("sun", "moon", "stars") if scene[f"{s}.enabled"]]
+    """Build the stage plan for all timesteps of a run (cheap: coarse grid only).
+
+    ``scene`` is a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`; each timestep runs
+    the pipeline's decisions in order (a source, then its sky term; the stars last).
+    """
+    pipeline = as_pipeline(scene)
     steps = []
     for i in range(eph.shape[0] if eph.shape else 1):
         e = eph.at(i) if eph.shape else eph
-        sources, diffuse, shadows, skipped = [], [], [], []
         centre = {}
         for s in ("sun", "moon"):
-            d = source_direction(e, s, centre_lat, centre_lon, 0.0,
-                                 parallax=scene["moon.parallax"] and s == "moon", refraction=scene["refraction"])
+            d = source_direction(e, s, centre_lat, centre_lon, 0.0, **pipeline.directions.options(s))
             centre[f"{s}_altitude_deg"] = float(d.altitude_deg)
             centre[f"{s}_azimuth_deg"] = float(d.azimuth_deg)
         centre["moon_fraction"] = float(e.illuminated_fraction)
         centre["moon_phase_angle_deg"] = float(np.degrees(e.phase_angle_rad))
-        for s in ("sun", "moon"):
-            if s not in enabled:
-                skipped.append((s, "disabled in the scene"))
-                continue
-            hi, _ = tile_altitude_bounds(e, s, coarse_lat, coarse_lon, half_diag_deg, scene)
-            if hi <= 0.0:
-                skipped.append((s, f"below the horizon over the whole tile (max {hi:.2f}°)"))
-            else:
-                sources.append(s)
-                if scene["terrain.shadows"]:
-                    shadows.append(s)
-            if scene["twilight.enabled"]:
-                # sky light grows with its source's altitude: its tile maximum is at ``hi``
-                sky_max = _sky_lux_at(scene, e, s, hi)
-                floor = _night_floor_lux(scene)
-                if sky_max == 0.0:
-                    skipped.append((f"{s}.sky", f"the sky term is exactly 0 at ≤ {hi:.1f}° over the whole tile"))
-                elif scene["skip_negligible"] and sky_max < half_ulp32(floor):
-                    skipped.append((f"{s}.sky", f"{NEGLIGIBLE}: ≤ {sky_max:.3g} lx against a night background "
-                                                f"of ≥ {floor:.3g} lx everywhere"))
-                else:
-                    diffuse.append(f"{s}.sky")
-        if "stars" in enabled:
-            floor = _diffuse_floor_lux(scene, e, coarse_lat, coarse_lon, half_diag_deg) if "sun.sky" in diffuse else 0.0
-            bound = _stars_bound_lux(scene)
-            if scene["skip_negligible"] and bound < half_ulp32(floor):
-                skipped.append(("stars", f"{NEGLIGIBLE}: ≤ {bound:.3g} lx against a sky of ≥ {floor:.3g} lx everywhere"))
-            else:
-                sources.append("stars")  # Eq. 14 at the zenith, or the airglow background (diffuse)
-        else:
-            skipped.append(("stars", "disabled in the scene"))
-        steps.append(TimestepPlan(index=i, jd=float(e.jd_ut), time_utc=jd_to_iso(e.jd_ut), sources=tuple(sources),
-                                  diffuse=tuple(diffuse), shadows=tuple(shadows), skipped=tuple(skipped), centre=centre))
-    # the scene's sources have a channel in every part (a constant plane where a timestep skips them)
-    channels = [f"{s}.lux" for s in enabled]
-    if scene["twilight.enabled"] and ("sun" in enabled or "moon" in enabled):
-        channels.append("sky.lux")
-    channels += ["total.lux", "luminance"]
-    if scene["terrain.shadows"]:
-        channels += [f"{s}.shadow" for s in ("sun", "moon") if s in enabled]
-    return RunPlan(scene=scene, terrain_stages=tuple(terrain), timesteps=tuple(steps), channels=tuple(channels))
-
-
-def _stars_bound_lux(scene: Scene) -> float:
-    """Most starlight any cell can get [lux] (cos θ ≤ 1, sky view ≤ 1)."""
-    from . import chain
-
-    if scene["stars.model"] == "airglow":
-        from . import nightsky
-
-        return float(nightsky.night_background_horizontal_lux())
-    return float(chain.stars_light(scene, (), chain.extinction_coefficient(scene)).normal_lux)
-
-
-def _diffuse_floor_lux(scene: Scene, eph: Ephemeris, coarse_lat, coarse_lon, half_diag_deg) -> float:
-    """A lower bound of the Sun's sky light on every cell of the tile [lux], or 0.
-
-    Only while the Sun is up over the whole tile (the day-sky term grows with altitude) and
-    without sky-view weighting (a deep canyon can see little sky): then every cell gets at
-    least half the horizontal sky light at the lowest solar altitude over the tile.
-    """
-    if scene["terrain.sky_view"]:
-        return 0.0
-    from . import usno
-
-    _, lo = tile_altitude_bounds(eph, "sun", coarse_lat, coarse_lon, half_diag_deg, scene)
-    if lo <= 0.0:
-        return 0.0
-    return 0.5 * float(usno.sun_sky_horizontal_lux(lo))
-
-
-def _sky_lux_at(scene: Scene, eph: Ephemeris, source: str, altitude_deg: float) -> float:
-    """Horizontal sky light of a source at an altitude (the tile's highest) [lux]: the
-    engine's own :func:`geoillum.chain.sky_horizontal_lux`, which grows with the altitude."""
-    from . import chain
-
-    return float(chain.sky_horizontal_lux(scene, eph, source, float(altitude_deg)))
-
-
-def _night_floor_lux(scene: Scene) -> float:
-    """Diffuse light every cell gets whatever its slope [lux]: half the airglow background, or 0.
-
-    Eq. 14's starlight comes from the zenith, so a vertical cliff gets none of it; the airglow
-    background is diffuse, ≥ half its horizontal value on any plane (without sky-view weighting).
-    """
-    if not scene["stars.enabled"] or scene["stars.model"] != "airglow" or scene["terrain.sky_view"]:
-        return 0.0
-    from . import nightsky
-
-    return 0.5 * float(nightsky.night_background_horizontal_lux())
+        ctx = PlanContext(pipeline, e, coarse_lat, coarse_lon, half_diag_deg)
+        for stage, part in pipeline.decisions:
+            stage.decide(ctx, part)
+        steps.append(TimestepPlan(index=i, jd=float(e.jd_ut), time_utc=jd_to_iso(e.jd_ut), sources=tuple(ctx.sources),
+                                  diffuse=tuple(ctx.diffuse), shadows=tuple(ctx.shadows), skipped=tuple(ctx.skipped),
+                                  centre=centre))
+    # the scene's stages have a channel in every part (a constant plane where a timestep skips them)
+    return RunPlan(scene=pipeline.scene, terrain_stages=pipeline.terrain.names, timesteps=tuple(steps),
+                   channels=tuple(c.name for c in pipeline.channels), pipeline=pipeline)

@@ -10,10 +10,12 @@ import datetime as _dt
 import numpy as np
 import xarray as xr
 
-from . import chain
-from .ephemeris import compute_ephemeris, local_sky, warn_unvalidated_dates
+from dataclasses import dataclass
+
+from .ephemeris import Ephemeris, LocalSky, compute_ephemeris, local_sky, warn_unvalidated_dates
 from .errors import InputError, warn
 from .moon import bright_limb_side
+from .pipeline import Atmosphere, as_pipeline
 from .scene import Scene, resolve_scene
 from .timescale import datetime64_to_jd, datetime_to_jd, jd_to_datetime64, jd_to_iso, parse_instant
 
@@ -86,38 +88,36 @@ def east_longitude_deg(lon, *, what: str = "longitude") -> np.ndarray:
     return np.where(east, lon - 360.0, lon)
 
 
-def evaluate(scene: Scene, jd, lat, lon, elev):
-    """The whole chain at broadcast (time, place) arrays → dict of 1-D/N-D arrays (POINT_KEYS)."""
-    eph = compute_ephemeris(jd, delta_t=scene["delta_t"])
-    sky = local_sky(eph, lat, lon, elev, parallax=scene["moon.parallax"], refraction=scene["refraction"])
+@dataclass
+class PointContext:
+    """What a stage's :meth:`~geoillum.pipeline.LightStage.point` sees: places and instants."""
+
+    eph: Ephemeris
+    sky: LocalSky  #: both sources' directions at the points
+    shape: tuple
+    c: float  #: extinction coefficient of Eq. 15
+    atmosphere: Atmosphere
+    out: dict
+    total: np.ndarray  #: horizontal lux summed so far
+
+
+def evaluate(scene, jd, lat, lon, elev):
+    """The whole chain at broadcast (time, place) arrays → dict of 1-D/N-D arrays (POINT_KEYS).
+
+    ``scene`` is a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`: its light stages
+    run on the points, the direct terms first, then the diffuse (sky light) ones.
+    """
+    pipeline = as_pipeline(scene)
+    eph = compute_ephemeris(jd, delta_t=pipeline.delta_t)
+    d = pipeline.directions
+    sky = local_sky(eph, lat, lon, elev, parallax=d.moon_parallax, refraction=d.refraction)
     shape = np.broadcast_shapes(np.shape(jd), np.shape(lat))
-    c = chain.extinction_coefficient(scene)
-    zero = np.zeros(shape)
-    out = {}
-    total = np.zeros(shape)
-    for name, light_of, direction in (("sun", chain.sun_light, sky.sun), ("moon", chain.moon_light, sky.moon)):
-        keys = (f"{name}.extraterrestrial_lux", f"{name}.normal_lux", f"{name}.horizontal_lux")
-        if scene[f"{name}.enabled"]:
-            light = light_of(scene, eph, direction, c)
-            out.update(zip(keys, (light.extraterrestrial_lux, light.normal_lux, light.horizontal_lux)))
-            total = total + light.horizontal_lux
-        else:
-            out.update(dict.fromkeys(keys, zero))
-    diffuse = chain.diffuse_horizontal(scene, eph, sky.sun if scene["sun.enabled"] else None,
-                                       sky.moon if scene["moon.enabled"] else None, shape)
-    if scene["stars.enabled"] and scene["stars.model"] == "undeger2009":
-        stars = chain.stars_light(scene, shape, c)
-        out["stars.extraterrestrial_lux"], out["stars.normal_lux"] = stars.extraterrestrial_lux, stars.normal_lux
-        out["stars.horizontal_lux"] = stars.horizontal_lux
-    elif scene["stars.enabled"]:  # night background (airglow): a diffuse source at the ground
-        bg = diffuse.pop("stars.background")
-        out["stars.normal_lux"] = out["stars.horizontal_lux"] = bg
-        out["stars.extraterrestrial_lux"] = bg / np.exp(-c)
-    else:
-        out["stars.extraterrestrial_lux"] = out["stars.normal_lux"] = out["stars.horizontal_lux"] = zero
-    total = total + out["stars.horizontal_lux"]
-    for v in diffuse.values():
-        total = total + v
+    pt = PointContext(eph, sky, shape, pipeline.atmosphere.extinction_coefficient(), pipeline.atmosphere,
+                      out={}, total=np.zeros(shape))
+    every = pipeline.every
+    for stage in [s for s in every if not s.diffuse] + [s for s in every if s.diffuse]:
+        stage.point(pt)
+    out, total = pt.out, pt.total
     out["total_horizontal_lux"] = total
     out["sun.altitude_deg"], out["sun.azimuth_deg"] = sky.sun.altitude_deg, sky.sun.azimuth_deg
     out["moon.altitude_deg"], out["moon.azimuth_deg"] = sky.moon.altitude_deg, sky.moon.azimuth_deg

@@ -56,6 +56,18 @@ def _build_models():
 SceneModel = _build_models()
 
 
+def rebuild_scene_model() -> None:
+    """Regenerate :data:`SceneModel` (and the run config's ``scene`` field) after options were
+    added to or removed from the registry (:func:`geoillum.pipeline.register_stage`)."""
+    global SceneModel
+    SceneModel = _build_models()
+    from . import config_models
+
+    config_models.ConfigModel.model_fields["scene"].annotation = SceneModel
+    config_models.ConfigModel.model_fields["scene"].default_factory = SceneModel
+    config_models.ConfigModel.model_rebuild(force=True)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A resolved scene: every option has a value.  Index with dotted keys: ``scene["moon.parallax"]``."""
@@ -81,14 +93,6 @@ class Scene:
 
     def to_json(self) -> str:
         return json.dumps(self.nested(), sort_keys=True)
-
-    # ---- derived choices used by the chain -------------------------------------------
-    @property
-    def airmass_model(self) -> str:
-        am = self["atmosphere.airmass"]
-        if am != "paper":
-            return am
-        return "eq16" if self["atmosphere.model"] == "simple" else "kasten1966"
 
 
 def format_validation_error(exc: pydantic.ValidationError, *, prefix: str = "", lines: dict | None = None) -> list[str]:

@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import atmosphere, chain, moonmag, usno
+from geoillum import atmosphere, moonmag, usno
+from geoillum.pipeline import compile_scene
 from geoillum.ephemeris import compute_ephemeris, source_direction
 from geoillum.point import illuminate_point
 from geoillum.scene import resolve_scene
@@ -98,10 +99,11 @@ def test_no_direct_light_at_or_below_the_horizon_whatever_the_air_mass(airmass):
     are finite there (38 at 0°, 500 below −1°), so the chain itself must give the 0; just above
     the horizon the light is Eq. 15 with the model's air mass."""
     scene = resolve_scene("undeger2009", {"atmosphere.airmass": airmass})
-    c = chain.extinction_coefficient(scene)
+    atm = compile_scene(scene).atmosphere
+    c = atm.extinction_coefficient()
     alt = np.array([-5.0, -1.0, -0.5, 0.0, 0.5, 0.9, 3.0])
     e_toa = np.full(alt.shape, 1.0e5)
-    got = chain._through_atmosphere(scene, e_toa, alt, c)
+    got = atm.transmit(e_toa, alt, c)
     assert np.all(got[alt <= 0] == 0.0), airmass
     up = alt > 0
     want = 1.0e5 * np.exp(-c * atmosphere.airmass(alt[up], model=airmass))
@@ -125,19 +127,21 @@ def test_the_sky_terms_are_the_circular_s_at_the_apparent_altitudes(twilight, la
     the Circular's Moon sky term at the phase angle and the geocentric distance."""
     jd = datetime64_to_jd(TIMES)
     scene, eph, sun, moon = _directions(jd, {"twilight.enabled": True, "twilight.model": twilight})
-    out = chain.diffuse_horizontal(scene, eph, sun, moon, jd.shape)
+    sky = compile_scene(scene).stage("sky")
+    out = {f"{s}.sky": sky.horizontal_lux(eph, s, d.altitude_deg) for s, d in (("sun", sun), ("moon", moon))}
     h = sun.altitude_deg
     want_sun = np.where(h > 0, usno.sun_sky_horizontal_lux(np.maximum(h, 0.0)), usno.twilight_sky_lux(h, model=law))
     np.testing.assert_allclose(out["sun.sky"], want_sun, rtol=1e-12, atol=0)
     want_moon = usno.moon_sky_horizontal_lux(moon.altitude_deg, np.degrees(eph.phase_angle_rad), eph.moon_distance_km)
     np.testing.assert_allclose(out["moon.sky"], want_moon, rtol=1e-12, atol=0)
     assert np.any(want_moon > 0) and np.any((h < 0) & (want_sun > 0)) and np.any(h > 0)
-    only_moon = chain.diffuse_horizontal(scene, eph, None, moon, jd.shape)
-    assert set(only_moon) == {"moon.sky", "stars.background"}
+    # without the Sun the sky stage holds the Moon's term only
+    no_sun = compile_scene(resolve_scene("planning", {"twilight.enabled": True, "sun.enabled": False}))
+    assert no_sun.stage("sky").parts == ("moon.sky",) and no_sun.stage("sun") is None
 
 
 def test_a_sky_term_of_another_source_is_refused():
     jd = datetime64_to_jd(TIMES[:3])
     scene, eph, sun, _ = _directions(jd, {"twilight.enabled": True})
     with pytest.raises(ValueError, match="source must be 'sun' or 'moon'"):
-        chain.sky_horizontal_lux(scene, eph, "stars", sun.altitude_deg)
+        compile_scene(scene).stage("sky").horizontal_lux(eph, "stars", sun.altitude_deg)

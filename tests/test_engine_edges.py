@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import chain, engine, surface
+from geoillum import engine, surface
+from geoillum.pipeline import compile_scene
 from geoillum.accuracy.harness import light_dem, make_dem
 from geoillum.ephemeris import compute_ephemeris, source_direction
 from geoillum.scene import resolve_scene
@@ -161,12 +162,12 @@ def test_a_given_extinction_coefficient_is_the_one_used():
     scene = resolve_scene("undeger2009", {"moon.enabled": False, "stars.enabled": False})
     own, terrain, tp = _timestep(dem, scene, noon)
     eph = compute_ephemeris(np.array([noon])).at(0)
-    c = chain.extinction_coefficient(scene)
+    c = compile_scene(scene).atmosphere.extinction_coefficient()
     same, _ = engine.light_timestep(terrain, scene, eph, tp, engine.Stages(), extinction_coefficient=c)
     clear, _ = engine.light_timestep(terrain, scene, eph, tp, engine.Stages(), extinction_coefficient=0.0)
     np.testing.assert_array_equal(same["sun.lux"], own["sun.lux"])
     d = engine.directions(terrain, eph, "sun", scene)
-    top = chain.sun_light(scene, eph, d, 0.0)  # no atmosphere: the light above it, on each cell's normal
+    top = compile_scene(scene).stage("sun").light(eph, d, 0.0, compile_scene(scene).atmosphere)  # no atmosphere: the light above it, on each cell's normal
     assert np.all(clear["sun.lux"] > 1.2 * own["sun.lux"])
     np.testing.assert_allclose(clear["sun.lux"], np.asarray(top.normal_lux) * np.asarray(
         surface.cos_incidence(terrain.normal, top.enu)), rtol=1e-5)

@@ -44,6 +44,7 @@ def test_a_pole_row_has_zero_east_west_spacing_and_its_clipped_meridian_arc(lat0
     (10.0, 100, -1.0, 0.01),  # tall cells, narrow columns: only the meridian arc's ratio curves
     (-30.0, 200, 0.5, 0.005),
     (85.0, 70, -0.05, 2.0),  # wide columns near the pole: only the east-west ratio curves
+    (60.0, 300, -0.2, 2.0),  # wide columns: the 64-row trial passes the meridian arc, not the row
 ])
 def test_the_interpolation_check_covers_both_spacings(lat0, n, dlat, dlon):
     """GeographicLib on every row within the stated bound where one spacing's geodesic/closed-form

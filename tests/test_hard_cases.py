@@ -27,7 +27,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from geoillum import chain, surface, usno
+from geoillum import surface, usno
+from geoillum.pipeline import compile_scene
 from geoillum.accuracy.harness import light_dem, make_dem
 from geoillum.ephemeris import SourceDirection, compute_ephemeris
 from geoillum.models import OPTIONS, PRESETS
@@ -142,18 +143,20 @@ def test_source_on_the_horizon(scene, seed):
     rng = np.random.default_rng(seed)
     eph = compute_ephemeris(rng.uniform(JD_1600, JD_2500, BATCH), delta_t=sc["delta_t"])
     az = rng.uniform(0.0, 360.0, BATCH)
-    c = chain.extinction_coefficient(sc)
+    p = compile_scene(resolve_scene(preset, {**options, "sun.enabled": True, "moon.enabled": True}))  # both lit
+    c = p.atmosphere.extinction_coefficient()
     sky = {}
     for side in (1e-9, -1e-9):
         sun_d = _at_altitude(np.full(BATCH, side), az)
         moon_d = _at_altitude(np.full(BATCH, side), az, eph.moon_distance_km)
-        lights = (("sun", chain.sun_light(sc, eph, sun_d, c)), ("moon", chain.moon_light(sc, eph, moon_d, c)))
+        lights = tuple((s, p.stage(s).light(eph, d, c, p.atmosphere)) for s, d in (("sun", sun_d), ("moon", moon_d)))
         for name, light in lights:
             h = light.horizontal_lux
             assert np.all(np.isfinite(h)) and np.all(h >= 0.0) and np.all(h <= FLOAT_NOISE_LUX), (name, side, h.max())
             if side < 0:
                 assert np.all(light.normal_lux == 0.0), (name, "below the horizon must be exactly 0")
-        sky[side] = chain.diffuse_horizontal(sc, eph, sun_d, moon_d, (BATCH,))
+        sky[side] = {f"{s}.sky": p.stage("sky").horizontal_lux(eph, s, d.altitude_deg)
+                     for s, d in (("sun", sun_d), ("moon", moon_d))} if p.stage("sky") else {}
     for key in sky[1e-9]:
         up, down = np.asarray(sky[1e-9][key]), np.asarray(sky[-1e-9][key])
         assert np.all(np.isfinite(up)) and np.all(np.isfinite(down)) and np.all(up >= 0) and np.all(down >= 0)

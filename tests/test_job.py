@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import chain, engine, job
+from geoillum import engine, job
+from geoillum.pipeline import light as light_stages
 from geoillum.cli import main
 from geoillum.config import load_config
 
@@ -82,7 +83,7 @@ def test_skipped_stages_do_not_execute(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("the Moon stage ran although the Moon is below the horizon")
 
-    monkeypatch.setattr(chain, "moon_light", boom)
+    monkeypatch.setattr(light_stages.Moon, "light", boom)
     cfg = load_config(_jacksboro(tmp_path, "[2026-09-22T15:00:00Z]"))
     summary = job.run_job(cfg, progress=False)
     assert summary.stages.calls["light.sun"] == 1
@@ -100,8 +101,8 @@ def test_disabled_and_negligible_sources_are_not_computed(tmp_path, monkeypatch)
     def boom(*a, **k):
         raise AssertionError("a skipped stage ran")
 
-    monkeypatch.setattr(chain, "moon_light", boom)
-    monkeypatch.setattr(engine, "_stars", boom)
+    monkeypatch.setattr(light_stages.Moon, "light", boom)
+    monkeypatch.setattr(light_stages.Stars, "compute", boom)
     # Moon disabled; Eq. 14's 0.00022 lx is below float32 precision against the noon sky
     # (≥ 5000 lx on any slope; half an ulp there is 3e-4 lx).  The airglow background (0.8 mlx)
     # would not be: the rule is precision, not a threshold.
@@ -221,11 +222,12 @@ def test_lambert_term_matches_gdaldem_hillshade(tmp_path):
 
     with rasterio.open(hs) as src:
         shade = src.read(1).astype(float)
-    from geoillum import chain as ch
+    from geoillum.pipeline import compile_scene
     from geoillum.scene import resolve_scene
 
-    scene = resolve_scene("undeger2009")
-    light = ch.sun_light(scene, compute_ephemeris(np.array(tp.jd)), d, ch.extinction_coefficient(scene))
+    p = compile_scene(resolve_scene("undeger2009"))
+    light = p.stage("sun").light(compute_ephemeris(np.array(tp.jd)), d, p.atmosphere.extinction_coefficient(),
+                                 p.atmosphere)
     cos_ours = ds["sun.lux"].values[0] / float(light.normal_lux)
     ref = (shade - 1.0) / 254.0  # GDAL: 1 + 254·max(cos θ, 0), 0 = nodata
     inner = (slice(2, -2), slice(2, -2))

@@ -37,6 +37,25 @@ from geoillum.timescale import julian_date
 from test_apparent_altitude import bennett_deg
 from test_ephemeris_de421 import ref  # noqa: F401  (the DE421 reference fixture)
 from test_plan_soundness import STATS, build_case, check_case
+from geoillum.pipeline import compile_scene
+
+def _day_floor(scene, e, clat, clon, half):
+    """The Sky stage's floor of the Sun's sky light on every cell, with ``sun.sky`` planned."""
+    p = compile_scene(scene)
+    ctx = plan_mod.PlanContext(p, e, clat, clon, half, diffuse=["sun.sky"])
+    return p.stage("sky").floor_lux(ctx)
+
+
+def _night_floor(scene):
+    """The stars stage's floor (the light it gives every cell whatever its slope), 0 without one."""
+    st = compile_scene(scene).stage("stars")
+    return st.floor_lux(None) if st is not None else 0.0
+
+
+def _stars_bound(scene):
+    p = compile_scene(scene)
+    return p.stage("stars").bound_lux(p.atmosphere)
+
 
 PARALLAX_RADIUS_KM = 6399.594  #: WGS84 polar radius of curvature a/√(1−e²) [km]
 #: 2026-06-21 at 12:00 and 00:00 UT: the Sun 67° up and 20° down at (45° N, 0° E)
@@ -173,7 +192,7 @@ def test_starlight_in_fog_at_night_is_kept_however_faint():
         scene = resolve_scene("planning", {"stars.model": "undeger2009", "atmosphere.model": "turbidity",
                                            "atmosphere.visibility_km": 0.5, "skip_negligible": True,
                                            "twilight.enabled": twilight, "twilight.model": "urban2013"})
-        assert 0.0 < plan_mod._stars_bound_lux(scene) < 1e-10
+        assert 0.0 < _stars_bound(scene) < 1e-10
         tp = _plan(scene, MIDNIGHT).timesteps[0]
         assert "stars" in tp.sources and tp.negligible == frozenset(), tp.describe()
 
@@ -204,7 +223,7 @@ def test_starlight_bound_is_the_most_a_cell_gets(stars_model):
     flat cell (cos θ = 1, the whole sky) reaches it (to float32 rounding)."""
     scene = resolve_scene("planning", {"stars.model": stars_model, "terrain.shadows": False,
                                        "terrain.sky_view": False, "twilight.enabled": False})
-    bound = plan_mod._stars_bound_lux(scene)
+    bound = _stars_bound(scene)
     flat, slopes = _stars_lux_from_the_engine(scene, FLAT), _stars_lux_from_the_engine(scene, SLOPES)
     assert float(np.max(slopes)) <= bound * (1 + 1e-6) and float(np.max(flat)) <= bound * (1 + 1e-6)
     assert float(np.min(flat)) == pytest.approx(bound, rel=1e-6)
@@ -217,13 +236,13 @@ def test_the_night_floor_is_half_the_airglow_and_only_for_a_diffuse_background()
     paper's zenith starlight, the sky view or no stars give no floor."""
     glow = resolve_scene("planning", {"stars.model": "airglow", "terrain.sky_view": False,
                                       "terrain.shadows": False, "twilight.enabled": False})
-    floor = plan_mod._night_floor_lux(glow)
+    floor = _night_floor(glow)
     flat = _stars_lux_from_the_engine(glow, FLAT)
     assert floor == pytest.approx(0.5 * float(np.min(flat)), rel=1e-6) and floor > 0.0
     assert floor <= float(np.min(_stars_lux_from_the_engine(glow, SLOPES)))
     for opts in ({"stars.model": "undeger2009"}, {"stars.model": "airglow", "terrain.sky_view": True},
                  {"stars.model": "airglow", "stars.enabled": False}):
-        assert plan_mod._night_floor_lux(resolve_scene("planning", {"terrain.sky_view": False, **opts})) == 0.0
+        assert _night_floor(resolve_scene("planning", {"terrain.sky_view": False, **opts})) == 0.0
 
 
 def test_the_day_sky_floor_is_half_the_horizontal_sky_at_the_lowest_altitude():
@@ -235,12 +254,12 @@ def test_the_day_sky_floor_is_half_the_horizontal_sky_at_the_lowest_altitude():
     clat, clon, half = coarse_grid(geom, *dem.shape)
     e = compute_ephemeris(np.array([NOON])).at(0)
     alt = source_direction(e, "sun", geom["lat_deg"].values, geom["lon_deg"].values).altitude_deg
-    floor = plan_mod._diffuse_floor_lux(scene, e, clat, clon, half)
+    floor = _day_floor(scene, e, clat, clon, half)
     lowest = float(np.min(alt))
     assert 0.5 * usno.sun_sky_horizontal_lux(lowest - half - DIRECTION_MARGIN_DEG - 1e-9) <= floor
     assert floor <= 0.5 * usno.sun_sky_horizontal_lux(lowest)
     sky_view = resolve_scene("planning", {"terrain.sky_view": True, "refraction": "none"})
-    assert plan_mod._diffuse_floor_lux(sky_view, e, clat, clon, half) == 0.0
+    assert _day_floor(sky_view, e, clat, clon, half) == 0.0
 
 
 @pytest.mark.parametrize("twilight_model", ["circular171", "urban2013"])

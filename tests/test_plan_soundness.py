@@ -61,6 +61,25 @@ from geoillum.plan import DIRECTION_MARGIN_DEG, make_plan
 from geoillum.scene import resolve_scene
 from geoillum.terrain import cell_geometry
 from geoillum.timescale import julian_date
+from geoillum.pipeline import compile_scene
+
+def _day_floor(scene, e, clat, clon, half):
+    """The Sky stage's floor of the Sun's sky light on every cell, with ``sun.sky`` planned."""
+    p = compile_scene(scene)
+    ctx = plan_mod.PlanContext(p, e, clat, clon, half, diffuse=["sun.sky"])
+    return p.stage("sky").floor_lux(ctx)
+
+
+def _night_floor(scene):
+    """The stars stage's floor (the light it gives every cell whatever its slope), 0 without one."""
+    st = compile_scene(scene).stage("stars")
+    return st.floor_lux(None) if st is not None else 0.0
+
+
+def _stars_bound(scene):
+    p = compile_scene(scene)
+    return p.stage("stars").bound_lux(p.atmosphere)
+
 
 JD_1950 = float(julian_date(1950, 1, 1))
 JD_2050 = float(julian_date(2050, 12, 31))
@@ -534,7 +553,7 @@ def test_half_ulp32_of_no_floor_is_zero():
 
 
 def test_no_day_sky_floor_while_the_sun_is_on_the_horizon_somewhere(monkeypatch):
-    """_diffuse_floor_lux: a floor only while the Sun is up over the whole tile; with its lowest
+    """The Sky stage's day floor: a floor only while the Sun is up over the whole tile; with its lowest
     altitude at exactly 0° (on the horizon at some cell) there is none, just above there is one."""
     scene = resolve_scene("planning", {"terrain.sky_view": False})
     seen = []
@@ -546,9 +565,9 @@ def test_no_day_sky_floor_while_the_sun_is_on_the_horizon_somewhere(monkeypatch)
         return f
 
     monkeypatch.setattr(plan_mod, "tile_altitude_bounds", bounds(0.0))
-    assert plan_mod._diffuse_floor_lux(scene, None, None, None, 0.0) == 0.0
+    assert _day_floor(scene, None, None, None, 0.0) == 0.0
     monkeypatch.setattr(plan_mod, "tile_altitude_bounds", bounds(1e-6))
-    assert plan_mod._diffuse_floor_lux(scene, None, None, None, 0.0) > 0.0
+    assert _day_floor(scene, None, None, None, 0.0) > 0.0
     assert seen == [0.0, 1e-6]
 
 
@@ -571,7 +590,7 @@ def test_the_day_sky_floor_holds_in_every_cell_and_is_used_when_the_sun_is_up(sp
     elev = np.asarray(dem.values, dtype=np.float64)
     for tp in plan.timesteps:
         e = eph.at(tp.index)
-        floor = plan_mod._diffuse_floor_lux(scene, e, clat, clon, half)
+        floor = _day_floor(scene, e, clat, clon, half)
         where = f"{case.label}, sky view {sky_view}, timestep {tp.index} ({tp.time_utc}), floor {floor!r} lx"
         forced = _forced(tp, diffuse="sun.sky") if "sun.sky" not in tp.diffuse else tp
         forced = dataclasses.replace(forced, diffuse=tuple(k for k in forced.diffuse if k != "moon.sky"))
@@ -608,7 +627,7 @@ def test_the_night_floor_holds_on_a_cliff_and_is_used_for_the_airglow(stars_mode
     stars = light_timestep(terrain, scene, eph.at(0), tp, Stages())[0]["stars.lux"]
     # the cliff is in the tile: it gets far less than the flat ground (diffuse light: about half)
     assert float(np.nanmax(stars)) > 1.5 * float(np.nanmin(stars)) > 0.0
-    floor = plan_mod._night_floor_lux(scene)
+    floor = _night_floor(scene)
     assert floor <= float(np.nanmin(stars)), f"night floor {floor!r} lx above a cell's {float(np.nanmin(stars))!r} lx"
     if stars_model == "airglow" and not sky_view:
         assert floor > 0.0  # else a faint twilight term is never dropped at night

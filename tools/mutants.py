@@ -152,7 +152,8 @@ GROUPS: dict[str, Group] = {
                               "tests/test_topocentric.py", "tests/test_validated_dates_warning.py",
                               "tests/test_paper_series.py"]),
     "light": _g(["geoillum/sources.py", "geoillum/moonmag.py", "geoillum/usno.py", "geoillum/nightsky.py",
-                 "geoillum/atmosphere.py", "geoillum/chain.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
+                 "geoillum/atmosphere.py", "geoillum/pipeline/light.py",
+                  "geoillum/pipeline/stages.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),
     "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
@@ -745,7 +746,7 @@ def table(rows: list[dict]) -> str:
 
 SCOPE = """
 Scope: the physics modules (`timescale`, `sun`, `moon`, `coordinates`, `ephemeris`, `sources`,
-`moonmag`, `usno`, `nightsky`, `atmosphere`, `surface`, `chain`), `plan.py`, `engine.py`,
+`moonmag`, `usno`, `nightsky`, `atmosphere`, `surface`, `pipeline/light`, `pipeline/stages`), `plan.py`, `engine.py`,
 `terrain/` (`geometry`, `normals`, `horizons`, `shadows`), `io/georef.py`, and of `job.py` only
 the header / resume / fingerprint / planning helpers (`fingerprint`, `_up_to_date`, `_complete`,
 `_part_attrs`, `_layers`, `durations_h`, `coarse_grid`, `_arc_deg`, `plan_run`).
@@ -765,7 +766,7 @@ Not mutated, and why:
   frames, the sector loop, buffers, output assembly) is mutated; bugs inside the kernels are left
   to the tests against outside references (gdaldem, the brute-force ray march, closed forms).
 - **Other decorated functions**, for the same reason: the `@property` accessors
-  `chain.SourceLight.horizontal_lux`, `ephemeris.Ephemeris.shape`, `engine.PreparedTerrain.shape`,
+  `pipeline.light.SourceLight.horizontal_lux`, `ephemeris.Ephemeris.shape`, `engine.PreparedTerrain.shape`,
   `georef.Georef.affine`, and `engine.Stages.__call__` (`@contextmanager`). `@classmethod`s and
   `@staticmethod`s are mutated.
 - Module-level code (constants, tables, dataclass fields) is not mutated by mutmut 3: only

@@ -15,6 +15,7 @@ import numpy as np
 from ..engine import PreparedTerrain, Stages, light_timestep
 from ..ephemeris import compute_ephemeris
 from ..job import coarse_grid, prepare_terrain
+from ..pipeline import compile_scene
 from ..plan import RunPlan, make_plan
 from ..scene import Scene
 
@@ -62,7 +63,7 @@ def light_dem(dem, scene: Scene, jd, *, geometry=None, terrain: PreparedTerrain 
     ny, nx = dem.shape
     lat2 = np.broadcast_to(geom["lat_deg"].values, (ny, nx))
     lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
-    eph = compute_ephemeris(jd, delta_t=scene["delta_t"])
+    eph = compute_ephemeris(jd, delta_t=compile_scene(scene).delta_t)
     clat, clon, half = coarse_grid(geom, ny, nx)
     plan = make_plan(scene, eph, coarse_lat=clat, coarse_lon=clon, half_diag_deg=half,
                      centre_lat=float(lat2[ny // 2, nx // 2]), centre_lon=float(lon2[ny // 2, nx // 2]))

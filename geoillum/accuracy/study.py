@@ -41,6 +41,13 @@ FAMILIES = ("ephemeris", "directions", "directions (sky)", "air mass", "atmosphe
 COMMAND = "geoillum accuracy"
 
 
+def all_families() -> tuple:
+    """The built-in families, then those of registered stages (:func:`geoillum.pipeline.register_stage`)."""
+    from ..pipeline.stages import STAGE_ACCURACY
+
+    return FAMILIES + tuple(f for f in STAGE_ACCURACY if f not in FAMILIES)
+
+
 @dataclass
 class Study:
     rows: list = field(default_factory=list)
@@ -69,6 +76,10 @@ def _measure(family: str, *, quick: bool):
         "precision": precision.raster_rows,
         "EXR": precision.exr_rows,
     }
+    if family not in fns:
+        from ..pipeline.stages import STAGE_ACCURACY
+
+        fns[family] = STAGE_ACCURACY[family]
     res = fns[family](quick=quick)
     return res if isinstance(res, tuple) else (res, [])
 
@@ -97,7 +108,7 @@ def machine_info() -> dict:
 
 def run_study(*, quick: bool = False, families=None, progress=None) -> Study:
     """Measure every knob family (or ``families``) here and now.  ``progress(msg)`` is told each step."""
-    chosen = list(FAMILIES if not families else families)
+    chosen = list(all_families() if not families else families)
     study = Study(quick=quick, machine=machine_info())
     if "directions (sky)" in chosen and "directions" not in chosen:
         chosen.insert(chosen.index("directions (sky)"), "directions")
@@ -144,7 +155,7 @@ def markdown(study: Study, *, command: str | None = None) -> str:
         "![error against time](accuracy.png)",
         "",
     ]
-    for fam in FAMILIES:
+    for fam in all_families():
         rows = study.family(fam)
         if not rows and not any(s.family == fam for s in study.skipped):
             continue
@@ -186,7 +197,7 @@ def plot(study: Study, path) -> pathlib.Path:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-    fams = [f for f in FAMILIES if study.family(f)]
+    fams = [f for f in all_families() if study.family(f)]
     ncol = 3
     nrow = max(1, -(-len(fams) // ncol))
     fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.9 * nrow), squeeze=False)

@@ -25,6 +25,7 @@ import numpy as np
 from ..engine import Stages, light_timestep
 from ..scene import resolve_scene
 from .common import Row, Skipped, best_time
+from ..pipeline import compile_scene
 from .harness import light_dem, make_dem
 
 # -------------------------------------------------------------------------------- directions
@@ -64,7 +65,7 @@ def direction_rows(*, quick: bool) -> list[Row]:
         big = r_c > 1.0
         rel = float(np.max(err[big] / r_c[big])) if big.any() else 0.0
         terrain = lit.terrain
-        eph_all = compute_ephemeris(jd, delta_t=scene["delta_t"])
+        eph_all = compute_ephemeris(jd, delta_t=compile_scene(scene).delta_t)
         day = [tp for tp in lit.plan.timesteps if "sun" in tp.sources]
         tp = day[len(day) // 2] if day else lit.plan.timesteps[0]
         st = Stages()
@@ -98,7 +99,7 @@ def _twilight_corner_row(dem, base):
         p = evaluate(scene, jd, np.array([lat[r]]), np.array([lon[c]]), np.zeros(1))
         sky_point = float(p["total_horizontal_lux"][0] - p["moon.horizontal_lux"][0] - p["stars.horizontal_lux"][0])
         rel.append(abs(float(lit.channels["sky.lux"][0, r, c]) / sky_point - 1.0))
-    eph = compute_ephemeris(jd, delta_t=scene["delta_t"])
+    eph = compute_ephemeris(jd, delta_t=compile_scene(scene).delta_t)
     tp = lit.plan.timesteps[0]
     sec = best_time(lambda: light_timestep(lit.terrain, scene, eph.at(0), tp, Stages()), repeat=3)
     return Row("directions (sky)", "per_cell, twilight sky (Sun down)", "point chain at each corner",

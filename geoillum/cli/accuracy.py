@@ -33,13 +33,13 @@ def add_parser(subparsers):
 def run(args) -> int:
     import pathlib
 
-    from ..accuracy.study import FAMILIES, run_study, write_report
+    from ..accuracy.study import all_families, run_study, write_report
 
     fams = None
     if args.only:
-        bad = [f for f in args.only if f not in FAMILIES]
+        bad = [f for f in args.only if f not in all_families()]
         if bad:
-            raise InputError(f"--only: unknown family {bad[0]!r}; choose from {', '.join(repr(f) for f in FAMILIES)}")
+            raise InputError(f"--only: unknown family {bad[0]!r}; choose from {', '.join(repr(f) for f in all_families())}")
         fams = list(args.only)
     out = pathlib.Path(args.out)
     if out.exists() and not out.is_dir():

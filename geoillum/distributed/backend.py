@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tiling
+from ..pipeline import as_pipeline
 from ..errors import GeoillumError, InputError
 from ..job import _row_dx, horizon_block
 from . import tasks
@@ -30,10 +31,11 @@ def _save_npy(folder, name, a):
 
 
 def refuse_unsupported(scene):
-    if scene["terrain.shadows"] and scene["terrain.shadow_method"] == "sweep":
+    pipeline = as_pipeline(scene)
+    if pipeline.terrain.shadow_method == "sweep":
         raise InputError("scene.terrain.shadow_method: 'sweep' does not run on a scheduler yet; "
                          "use 'sectors' (the default) or run without --scheduler")
-    if scene["directions"] == "coarse_grid":
+    if pipeline.directions.mode == "coarse_grid":
         raise InputError("scene.directions: 'coarse_grid' does not run on a scheduler yet; "
                          "use 'per_cell' or 'per_tile', or run without --scheduler")
 
@@ -44,9 +46,8 @@ def stage_inputs(cfg, dem, geom, stages, *, k_norm, cache, chunk, kill_once=None
     Returns ``(spec, chunks, folder)``; ``chunk`` is the chunk side [cells] (None: the
     horizon block side, one chunk per block).
     """
-    from ..chain import extinction_coefficient
-
     scene = cfg.scene
+    pipeline = as_pipeline(scene)
     refuse_unsupported(scene)
     ny, nx = dem.shape
     dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
@@ -75,14 +76,13 @@ def stage_inputs(cfg, dem, geom, stages, *, k_norm, cache, chunk, kill_once=None
     lat2 = np.broadcast_to(geom["lat_deg"].values, (ny, nx))
     lon2 = np.broadcast_to(geom["lon_deg"].values, (ny, nx))
     a, _, _, _, e, _ = dem.attrs["transform"]
-    want_hz = (scene["terrain.shadows"] and scene["terrain.shadow_method"] == "sectors") or scene["terrain.sky_view"]
     spec = tasks.Spec(folder=str(folder), shape=(ny, nx), geographic=geographic, scene=scene,
                       x_sign=float(np.sign(a)), y_sign=float(np.sign(e)),
                       centre_lat_deg=float(lat2[ny // 2, nx // 2]), centre_lon_deg=float(lon2[ny // 2, nx // 2]),
                       dy_m=dy_mean, convergence_scalar=None if np.ptp(conv) > 1e-6 else float(conv.flat[0]),
                       dx_rows_m=dx_rows, k_norm_scalar=None if "k_norm" in named else float(k_norm),
-                      horizons=bool(want_hz), sky_view=bool(scene["terrain.sky_view"]), block=block,
-                      extinction=float(extinction_coefficient(scene)), kill_once=kill_once)
+                      horizons=pipeline.terrain.horizons, sky_view=pipeline.terrain.sky_view, block=block,
+                      extinction=float(pipeline.atmosphere.extinction_coefficient()), kill_once=kill_once)
     return spec, tiling.chunk_grid((ny, nx), chunk, tiling.NORMALS_HALO_CELLS), folder
 
 
@@ -178,7 +178,7 @@ class DaskBackend(TaskRunner):
             for ch in self.chunks}
         with stages("distributed.terrain"):
             full = {k: np.empty((ny, nx), np.float32) for k in ("slope_deg", "aspect_deg")}
-            if cfg.scene["terrain.sky_view"]:
+            if as_pipeline(cfg.scene).terrain.sky_view:
                 full["sky_view"] = np.empty((ny, nx), np.float32)
             for ch in self.chunks:
                 path, _ = self.result("terrain", self.terrain_f[ch.name], ch.name)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tiling
+from ..pipeline import as_pipeline
 from ..errors import OutputError
 from ..io.space import write_error
 
@@ -110,7 +111,7 @@ def terrain_task(spec: Spec, ch: tiling.Chunk):
     with stages("terrain.normals"):
         _, _, dx, dy, conv = _chunk_geometry(spec, rd)
         outs = normals_array(np.array(z_all[rd.slices]), dx, dy, conv, x_sign=spec.x_sign, y_sign=spec.y_sign,
-                             method=spec.scene["terrain.normals"])
+                             method=as_pipeline(spec.scene).terrain.normals_method)
     inner = ch.core.within(rd)
     arrays = {k: np.ascontiguousarray(np.asarray(v, dtype=np.float32)[inner])
               for k, v in zip(("normal_east", "normal_north", "normal_up", "slope_deg", "aspect_deg"), outs)}
@@ -120,8 +121,8 @@ def terrain_task(spec: Spec, ch: tiling.Chunk):
         with stages("terrain.horizons"):
             hz = tiling.horizon_angles_blocked(lambda w: np.asarray(z_all[w.slices], dtype=np.float32), spec.shape,
                                                ch.core, dx_rows_m=spec.dx_rows_m, dy_m=spec.dy_m,
-                                               n_sectors=spec.scene["terrain.sectors"],
-                                               max_distance_m=spec.scene["terrain.max_distance_km"] * 1000.0,
+                                               n_sectors=as_pipeline(spec.scene).terrain.sectors,
+                                               max_distance_m=as_pipeline(spec.scene).terrain.max_distance_m,
                                                block=spec.block)
         arrays["horizons"] = hz
         if spec.sky_view:
@@ -165,7 +166,7 @@ def _chunk_terrain(spec: Spec, ch: tiling.Chunk, terrain_path, arrays=None):
         normal=(arr["normal_east"], arr["normal_north"], arr["normal_up"]),
         slope_deg=arr["slope_deg"], aspect_deg=arr["aspect_deg"],
         centre_lat_deg=spec.centre_lat_deg, centre_lon_deg=spec.centre_lon_deg, convergence_deg=conv,
-        dx_m=dx_rows if spec.scene["terrain.shadows"] else dx, dy_m=spec.dy_m, k_norm=k_norm,
+        dx_m=dx_rows if as_pipeline(spec.scene).terrain.shadows else dx, dy_m=spec.dy_m, k_norm=k_norm,
         horizons=arr.get("horizons"), sky_view=arr.get("sky_view"))
     _LAST_TERRAIN.clear()  # memory: one chunk's terrain per worker
     _LAST_TERRAIN[key] = t

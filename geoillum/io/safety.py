@@ -30,6 +30,7 @@ import os
 import pathlib
 
 from ..errors import OutputError
+from ..pipeline import compile_scene
 from .part_names import OWNER_ATTR
 
 __all__ = ["OWNER_ATTR", "Target", "config_identity", "run_targets", "geotiff_targets", "input_files",
@@ -123,7 +124,7 @@ def input_files(cfg) -> list[tuple[str, pathlib.Path]]:
             found.append(("the DEM", pathlib.Path(builtin_path(p))))
         else:
             found += [("the DEM", f) for f in _gdal_files(p)]
-    alb = cfg.scene["surface.albedo"]
+    alb = compile_scene(cfg.scene).albedo
     if isinstance(alb, str):
         found += [("the albedo raster (scene.surface.albedo)", f) for f in _gdal_files(alb)]
     return found
