@@ -85,7 +85,7 @@ def _peak_rss_mb():
 
 def _import_engine():
     import geoillum.distributed  # noqa: F401
-    import geoillum.engine  # noqa: F401
+    import geoillum.pipeline.engine  # noqa: F401
     import geoillum.terrain.shadows  # noqa: F401
 
 
@@ -147,7 +147,7 @@ def run_once(cfg_path, client, chunk, batch):
 
 def run_inprocess(cfg_path):
     """(wall [s], other load [cores]) of an in-process run from scratch."""
-    from geoillum import job
+    from geoillum.pipeline import job
 
     cfg = _clean(cfg_path)
     b0, c0, t0 = _busy_s(), time.process_time(), time.perf_counter()
@@ -158,7 +158,7 @@ def run_inprocess(cfg_path):
 
 def speedup(tmp, side, n_times, batch, *, repeats=2, max_km=5.0, sectors=32, thread_modes=(1, None)):
     """The speed table: in-process, then 1 and 2 workers in both output modes, per thread mode."""
-    from geoillum import tiling
+    from geoillum.pipeline import tiling
 
     tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS = side, 0  # 4 tiles = 4 chunks = 4 horizon blocks
     r0 = c0 = max(0, (1201 - 2 * side) // 2)
@@ -226,7 +226,7 @@ def speedup(tmp, side, n_times, batch, *, repeats=2, max_km=5.0, sectors=32, thr
 
 
 def memory(tmp, cases):
-    from geoillum import tiling
+    from geoillum.pipeline import tiling
 
     print("\n### Peak RSS per worker (2 workers, fresh cluster per line; VmHWM)\n")
     print("| mosaic | chunk | timesteps | tasks | worker peak RSS [MiB] | client peak RSS [MiB] |")

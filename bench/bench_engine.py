@@ -29,8 +29,8 @@ DEM = ROOT.parent / "shared" / "dem" / "N46E008.tif"
 
 def _both_up_time(lat, lon):
     """A 2026 instant with the Sun and the Moon both ≥ 15° up at (lat, lon)."""
-    from geoillum.ephemeris import compute_ephemeris, local_sky
-    from geoillum.timescale import julian_date
+    from geoillum.astro.ephemeris import compute_ephemeris, local_sky
+    from geoillum.astro.timescale import julian_date
 
     jd = julian_date(2026, 1, 1) + np.arange(0, 365, 1 / 48)
     sky = local_sky(compute_ephemeris(jd), lat, lon)
@@ -40,12 +40,12 @@ def _both_up_time(lat, lon):
 
 def per_timestep(shadows: bool, repeats: int = 5):
     from bench_io_floor import oiio_write_floor_seconds
-    from geoillum.engine import Stages, light_timestep
-    from geoillum.ephemeris import compute_ephemeris
+    from geoillum.pipeline.engine import Stages, light_timestep
+    from geoillum.astro.ephemeris import compute_ephemeris
     from geoillum.io.exr import Georef, write_part_file
-    from geoillum.job import coarse_grid, load_dem, prepare_terrain
-    from geoillum.plan import make_plan
-    from geoillum.scene import resolve_scene
+    from geoillum.pipeline.job import coarse_grid, load_dem, prepare_terrain
+    from geoillum.pipeline.plan import make_plan
+    from geoillum.config.scene import resolve_scene
     from geoillum.terrain import cell_geometry
 
     dem = load_dem(str(DEM))
@@ -83,7 +83,7 @@ def peak_memory(n_steps: int) -> float:
     code = f"""
 import resource, json, tempfile, pathlib, textwrap
 from geoillum.config import load_config
-from geoillum.job import run_job
+from geoillum.pipeline.job import run_job
 d = pathlib.Path(tempfile.mkdtemp())
 (d / "c.yaml").write_text(textwrap.dedent('''
 dem: builtin:jacksboro

@@ -7,13 +7,13 @@ Run (a script, never part of the test suite)::
 
 What is timed (best of ``--repeat`` runs, wall clock, one process):
 
-* **full chain** — :func:`geoillum.point.evaluate` for each preset: ephemeris of the Sun and
+* **full chain** — :func:`geoillum.pipeline.point.evaluate` for each preset: ephemeris of the Sun and
   the Moon, directions, phase, photometry of Sun, Moon and stars, totals (the arrays
   ``geoillum point`` prints, without the xarray wrapping).
 * **Sun alone, geoillum** — the ephemeris and local-sky steps for the Sun only: Eq. 1
-  (:func:`~geoillum.sun.sun_ecliptic`), Eq. 2–4 (:func:`~geoillum.coordinates.ecliptic_to_equatorial`),
-  Algorithm 3 (:func:`~geoillum.coordinates.gmst_deg`), Algorithm 2 in ENU form
-  (:func:`~geoillum.coordinates.equatorial_to_enu`) and altitude/azimuth.
+  (:func:`~geoillum.astro.sun.sun_ecliptic`), Eq. 2–4 (:func:`~geoillum.astro.coordinates.ecliptic_to_equatorial`),
+  Algorithm 3 (:func:`~geoillum.astro.coordinates.gmst_deg`), Algorithm 2 in ENU form
+  (:func:`~geoillum.astro.coordinates.equatorial_to_enu`) and altitude/azimuth.
 * **Sun alone, pvlib** — ``pvlib.solarposition.spa_python(..., how='numpy')`` ("nrel_numpy") on
   the same instants and places (pvlib's default ΔT of 67 s; times built once, outside the timer).
 
@@ -50,9 +50,9 @@ def inputs(n, seed=1):
 
 def geoillum_sun(jd, lat, lon):
     """geoillum's Sun alone: (altitude_deg, azimuth_deg) at (time, place) pairs."""
-    from geoillum.coordinates import ecliptic_to_equatorial, enu_to_altaz, equatorial_to_enu, gmst_deg
-    from geoillum.sun import sun_ecliptic
-    from geoillum.timescale import julian_centuries
+    from geoillum.astro.coordinates import ecliptic_to_equatorial, enu_to_altaz, equatorial_to_enu, gmst_deg
+    from geoillum.astro.sun import sun_ecliptic
+    from geoillum.astro.timescale import julian_centuries
 
     lam, beta, _ = sun_ecliptic(jd)  # Eq. 1
     ra, dec = ecliptic_to_equatorial(lam, beta, julian_centuries(jd))  # Eq. 2-4
@@ -110,8 +110,8 @@ def main(argv=None):
     ap.add_argument("--accuracy-n", type=int, default=2000, help="DE421 rows for the accuracy columns")
     args = ap.parse_args(argv)
 
-    from geoillum.point import evaluate
-    from geoillum.scene import resolve_scene
+    from geoillum.pipeline.point import evaluate
+    from geoillum.config.scene import resolve_scene
 
     n = args.n
     n_pv = args.pvlib_n or n

@@ -10,17 +10,25 @@ __version__ = "0.1.0"
 from .errors import ConfigError, DEMError, GeoillumError, InputError, OutputError  # noqa: F401
 
 
-def __getattr__(name):  # lazy public API, so `import geoillum` stays light
-    lazy = {
-        "julian_date": ("timescale", "julian_date"),
-        "illuminate_point": ("point", "illuminate_point"),
-        "open_dem": ("terrain", "open_dem"),
-        "normals": ("terrain", "normals"),
-        "open_stack": ("io.exr", "open_stack"),
-    }
-    if name in lazy:
+#: the public API: name -> (module, attribute), imported on first use so `import geoillum` stays light
+_LAZY = {
+    "julian_date": ("astro.timescale", "julian_date"),
+    "illuminate_point": ("pipeline.point", "illuminate_point"),
+    "open_dem": ("terrain", "open_dem"),
+    "normals": ("terrain", "normals"),
+    "open_stack": ("io.exr", "open_stack"),
+}
+__all__ = sorted([*_LAZY, "ConfigError", "DEMError", "GeoillumError", "InputError", "OutputError", "__version__"])
+
+
+def __getattr__(name):
+    if name in _LAZY:
         import importlib
 
-        mod, attr = lazy[name]
+        mod, attr = _LAZY[name]
         return getattr(importlib.import_module(f".{mod}", __name__), attr)
     raise AttributeError(f"module 'geoillum' has no attribute {name!r}")
+
+
+def __dir__():  # the public API, not the module's own imports
+    return list(__all__)

@@ -120,8 +120,8 @@ def test_light_dem_matches_the_point_chain_on_flat_ground():
     against the paper evaluated independently, cell by cell on real slopes, is
     tests/test_independent_cells.py."""
     from geoillum.accuracy.harness import light_dem, make_dem
-    from geoillum.point import evaluate
-    from geoillum.scene import resolve_scene
+    from geoillum.pipeline.point import evaluate
+    from geoillum.config.scene import resolve_scene
 
     dem = make_dem(np.zeros((3, 3)), west_deg=10.0, north_deg=45.0, dx_deg=0.01, dy_deg=0.01)
     jd = np.array([2461200.0, 2461200.3, 2461200.6])

@@ -18,8 +18,8 @@ import pytest
 import geoillum
 from geoillum.accuracy.harness import light_dem, make_dem
 from geoillum.pipeline import compile_scene, stages as stages_module
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 CONTRIBUTING = pathlib.Path(__file__).resolve().parents[1] / "CONTRIBUTING.md"
 GLOW_LUX = 0.002  #: a suburban sky glow, about twice the airglow background [lux]
@@ -62,7 +62,7 @@ def skyglow():
     ns: dict = {}
     exec(compile(_walkthrough_code(), str(CONTRIBUTING), "exec"), ns)
     builder = ns["build_skyglow"]
-    opts = [geoillum.models.OPTIONS["skyglow.horizontal_lux"]]
+    opts = [geoillum.config.options.OPTIONS["skyglow.horizontal_lux"]]
     stages_module.register_stage(builder, options=opts, before="stars", accuracy=("skyglow", _accuracy_rows))
     yield ns
     stages_module.unregister_stage(builder, options=opts, accuracy=("skyglow", _accuracy_rows))
@@ -112,7 +112,7 @@ def test_the_toy_stage_runs_on_points(skyglow):
 def test_the_toy_stage_is_exported_and_measured(skyglow, tmp_path):
     from geoillum.accuracy.study import run_study
     from geoillum.config import load_config
-    from geoillum.job import run_job
+    from geoillum.pipeline.job import run_job
 
     cfg = tmp_path / "glow.yaml"
     cfg.write_text(textwrap.dedent("""\

@@ -2,9 +2,9 @@
 
 * **Twilight and sky light take the apparent altitude** when refraction is on: USNO
   Circular 171's ATMOS is a function of the apparent altitude (its program applies REFR
-  first), and so is the Explanatory Supplement's table (:mod:`geoillum.usno`, "Altitudes").
-  Checked at points (:func:`geoillum.point.evaluate`) and on a raster
-  (:func:`geoillum.engine.light_timestep`), against the twilight functions evaluated at an
+  first), and so is the Explanatory Supplement's table (:mod:`geoillum.light.usno`, "Altitudes").
+  Checked at points (:func:`geoillum.pipeline.point.evaluate`) and on a raster
+  (:func:`geoillum.pipeline.engine.light_timestep`), against the twilight functions evaluated at an
   apparent altitude the test computes itself from the true one (Bennett's or Sæmundsson's
   formula, written out here); with the Sun 0.65–2.5° below the horizon (still below it once
   refracted) refraction moves it by 0.3–0.6°, which changes the twilight by 4–40 %, so using
@@ -13,7 +13,7 @@
   the Sun's centre at a geometric −0°50′ (−0.833° = 34′ of standard refraction + 16′ of
   semidiameter) when its upper limb touches the refracted horizon; refracting it again
   would set the Sun ~0.57° (2–3 minutes) late.
-* **Refraction's taper below the horizon** (:func:`geoillum.coordinates.refraction_deg`):
+* **Refraction's taper below the horizon** (:func:`geoillum.astro.coordinates.refraction_deg`):
   refraction raises an altitude (R ≥ 0, never lowers it), follows its formula down to −1°,
   then falls linearly to 0 at −3° and stays 0 below; apparent altitude grows with the true
   one (the plan's tile bounds rely on that).  Both the exact path and the table path (large
@@ -26,13 +26,13 @@ import math
 import numpy as np
 import pytest
 
-from geoillum import usno
+from geoillum.light import usno
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.coordinates import refraction_deg
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.point import evaluate
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.astro.coordinates import refraction_deg
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.pipeline.point import evaluate
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 TAPER_TOP_DEG, TAPER_BOTTOM_DEG = -1.0, -3.0  #: refraction_deg's documented taper [deg]
 FORMULA_TOL_DEG = 1e-6  #: the refraction table's stated interpolation error [deg]
@@ -137,7 +137,7 @@ def test_sky_light_on_a_raster_uses_the_apparent_altitude():
 # ------------------------------------------------------------------------------ sunset
 def test_night_of_sunset_is_at_the_true_altitude_of_the_usno_convention():
     """Sunset and sunrise of ``night_of``: the Sun's centre at a true −0.833°, not an apparent one."""
-    from geoillum.config_times import night_bounds
+    from geoillum.config.times import night_bounds
 
     for lat, lon, date in [(46.6, 8.6, "2026-12-24"), (-33.0, -70.5, "2026-03-20"), (64.1, -21.9, "2026-09-01")]:
         for jd in night_bounds(date, lat, lon):
@@ -185,7 +185,7 @@ def test_directions_carry_the_taper(refraction):
 def test_the_refraction_table_built_afresh_follows_the_formula(model, monkeypatch):
     """The table path (arrays of more than 20 000 values) from an empty table cache: built over
     −3…90° at 0.005°, it follows the formula to the stated 1e-6° everywhere, the taper included."""
-    from geoillum import coordinates
+    from geoillum.astro import coordinates
 
     monkeypatch.setattr(coordinates, "_TABLES", {})
     h = np.linspace(-3.5, 90.0, 40001)

@@ -1,4 +1,4 @@
-"""The Moon's bright-limb position angle (geoillum.moon.bright_limb_position_angle, Meeus ch. 48)
+"""The Moon's bright-limb position angle (geoillum.astro.moon.bright_limb_position_angle, Meeus ch. 48)
 against JPL DE421 through Skyfield, over random instants 1950–2050.
 
 Reference: ``skyfield.trigonometry.position_angle_of(moon.radec('date'), sun.radec('date'))`` —
@@ -24,8 +24,8 @@ import warnings
 import numpy as np
 import pytest
 
-from geoillum.ephemeris import compute_ephemeris
-from geoillum.moon import bright_limb_position_angle
+from geoillum.astro.ephemeris import compute_ephemeris
+from geoillum.astro.moon import bright_limb_position_angle
 
 skyfield_api = pytest.importorskip("skyfield.api")
 skyfield_data = pytest.importorskip("skyfield_data")
@@ -95,7 +95,7 @@ def test_eq8_bright_limb_is_right_when_the_sun_is_clockwise_of_the_moon_by_less_
     Covers the wrap through north (A_sun 350°, A_moon 10°: left) and half-degree steps either
     side of 180° (a bound moved by 1° or made inclusive fails).
     """
-    from geoillum.moon import bright_limb_side
+    from geoillum.astro.moon import bright_limb_side
 
     a = np.arange(0.0, 360.0, 0.5)
     a_sun, a_moon = np.meshgrid(a, a, indexing="ij")
@@ -112,7 +112,7 @@ def test_eq8_bright_limb_is_right_when_the_sun_is_clockwise_of_the_moon_by_less_
 def test_eq8_takes_integer_azimuths_as_degrees():
     """Whole-degree azimuths (uint16 rasters, int lists) give the same sides as floats: no
     unsigned wrap-around in A_moon − A_sun."""
-    from geoillum.moon import bright_limb_side
+    from geoillum.astro.moon import bright_limb_side
 
     a_sun = np.array([10, 350, 100, 200, 5], dtype=np.uint16)
     a_moon = np.array([350, 10, 200, 100, 5], dtype=np.uint16)

@@ -23,12 +23,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import atmosphere, moonmag, usno
+from geoillum.light import atmosphere, moonmag, usno
 from geoillum.pipeline import compile_scene
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.point import illuminate_point
-from geoillum.scene import resolve_scene
-from geoillum.timescale import datetime64_to_jd
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.pipeline.point import illuminate_point
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import datetime64_to_jd
 
 LAT, LON = 36.6, -84.2  #: the builtin DEM's place
 #: two days every 2 minutes (the Sun and the Moon each rise and set twice, and pass 0°-1° in

@@ -1,6 +1,6 @@
-"""The plan's coarse grid (:func:`geoillum.job.coarse_grid`): the ≤ 9×9 cell centres on which
+"""The plan's coarse grid (:func:`geoillum.pipeline.job.coarse_grid`): the ≤ 9×9 cell centres on which
 the plan evaluates the Sun and the Moon, and the half-diagonal that bounds how far any cell is
-from its nearest node (what :func:`geoillum.plan.tile_altitude_bounds` widens the altitudes
+from its nearest node (what :func:`geoillum.pipeline.plan.tile_altitude_bounds` widens the altitudes
 by).  Checked by brute force on every cell, with the angle between local verticals (unit
 vectors, not the haversine of the code), on grids from one cell to 61 a side: geographic at
 mid-latitude, across the antimeridian, a polar cap with its pole row, UTM and polar
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from geoillum.accuracy.harness import make_dem
-from geoillum.job import coarse_grid
+from geoillum.pipeline.job import coarse_grid
 from geoillum.terrain import cell_geometry
 
 N_MAX = 9  #: nodes a side at most (coarse_grid's default)
@@ -144,7 +144,7 @@ def test_arc_between_antipodes_is_180_degrees():
     """The haversine of two antipodes rounds to 1 + 2⁻⁵² at many latitudes (71 of 2001 from −89°
     to 89°; never more, and its square root rounds to 1): the arc is 180° (within the
     haversine's 2e-6° conditioning there), not NaN — a global 2 × 2 grid's diagonal is one."""
-    from geoillum.job import _arc_deg
+    from geoillum.pipeline.job import _arc_deg
 
     lat = np.linspace(-89.0, 89.0, 2001)
     arc = _arc_deg(lat, 0.0, -lat, 180.0)

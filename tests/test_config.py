@@ -12,7 +12,7 @@ import pytest
 from geoillum.config import (SCHEMA_PATH, RunConfig, describe, json_schema, load_config, schema_text,
                              validate_mapping, write_schema)
 from geoillum.errors import ConfigError, GeoillumError
-from geoillum.timescale import jd_to_iso, parse_instant
+from geoillum.astro.timescale import jd_to_iso, parse_instant
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHARED_DEM = ROOT.parent / "shared" / "dem"
@@ -449,7 +449,7 @@ def test_default_config():
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_polar_example_is_a_polar_night():
-    from geoillum.config_times import sun_true_altitude_deg
+    from geoillum.config.times import sun_true_altitude_deg
 
     cfg = load_config(ROOT / "configs" / "polar_night.yaml", check_files=False)
     jd = cfg.resolve_times(-73.1, -87.2)

@@ -3,7 +3,7 @@
 
 The list of bounds is not written here: it is read from the live config model
 (``ConfigModel``'s JSON Schema, which the scene section takes from the option registry
-``geoillum.models.OPTIONS``).  A new bounded option therefore gets tested the day it appears; a
+``geoillum.config.options.OPTIONS``).  A new bounded option therefore gets tested the day it appears; a
 bound this file cannot build a config for fails :func:`test_every_bound_has_a_sample` until a
 sample value is added below.  "Just" means the next float64 (``math.nextafter``) or the next
 integer, so ``gt`` written as ``ge`` (or the reverse) is caught.
@@ -19,8 +19,8 @@ import pytest
 from geoillum.cli import main
 from geoillum.config import json_schema, load_config
 from geoillum.errors import ConfigError, InputError
-from geoillum.models import OPTIONS
-from geoillum.scene import resolve_scene
+from geoillum.config.options import OPTIONS
+from geoillum.config.scene import resolve_scene
 
 TIME = "2026-06-21T10:00:00Z"
 BASE = {"dem": "builtin:jacksboro", "times": [TIME], "scene": {"preset": "undeger2009"},
@@ -144,7 +144,7 @@ def test_every_bound_has_a_sample():
 
 
 def test_registry_bounds_reach_the_config_model():
-    """Each bound declared in geoillum.models.OPTIONS is enforced under ``scene`` in the config."""
+    """Each bound declared in geoillum.config.options.OPTIONS is enforced under ``scene`` in the config."""
     found = {(_dotted(st), kw) for st, kw, _, _ in CASES}
     want = {"gt": "exclusiveMinimum", "ge": "minimum", "le": "maximum"}
     for key, opt in OPTIONS.items():

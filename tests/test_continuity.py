@@ -5,7 +5,7 @@ horizon) or switch pieces there (the Explanatory Supplement's log-cubic rows, th
 twilight junction at 0°, Allen's phase-law table), but the total on the ground must not
 jump there.  A jump does not shrink with the step; a continuous term's change does.  So at
 each breakpoint b the relative change of the horizontal ``total_horizontal_lux`` of
-:func:`geoillum.point.evaluate` between b − δ and b + δ is measured at δ = 1e-5 and at
+:func:`geoillum.pipeline.point.evaluate` between b − δ and b + δ is measured at δ = 1e-5 and at
 δ = 1e-8 (degrees of altitude, or of phase angle): a continuous total changes ~1000× less
 at the small step (and at most :data:`SHRINK` times as much); a step does not shrink at
 all.  The old urban2013 twilight (6.4e-4 lx → 0 at −18°: ``total.lux`` ×1.8 with the
@@ -13,14 +13,14 @@ airglow background) changed by 44 % at both steps; its rows met with steps of 0.
 dex at −12°, −5°, −0.8°, and the twilight met the Circular's day sky with a 0.0011 dex
 step at 0°.
 
-The breakpoints are read from the models' own tables (:data:`geoillum.usno.SUN_LOG_POLYNOMIALS`,
-:data:`~geoillum.usno.MOON_LOG_POLYNOMIALS`, Allen's phase-law nodes in
-:mod:`geoillum.moonmag`), plus −18° (the twilight's end), −1° (Kasten's m = 500 below it),
+The breakpoints are read from the models' own tables (:data:`geoillum.light.usno.SUN_LOG_POLYNOMIALS`,
+:data:`~geoillum.light.usno.MOON_LOG_POLYNOMIALS`, Allen's phase-law nodes in
+:mod:`geoillum.light.moonmag`), plus −18° (the twilight's end), −1° (Kasten's m = 500 below it),
 −5/6° (Circular 171's REFR switch), 0° (the horizon) and the phase angles of Eq. 13
-(O_ef at 7°) and the clamps of Eq. 11–12.  :mod:`geoillum.nightsky` has no breakpoint: its
+(O_ef at 7°) and the clamps of Eq. 11–12.  :mod:`geoillum.light.nightsky` has no breakpoint: its
 models are constants in altitude (its Gauss–Legendre nodes are quadrature abscissae).
 
-The altitudes are set directly (the directions of :func:`geoillum.point.local_sky` replaced by
+The altitudes are set directly (the directions of :func:`geoillum.pipeline.point.local_sky` replaced by
 the test's), so the sweep reaches 1e-8°; everything else — the scene's models, the Moon's
 phase (replaced too for the phase sweep), the total — is the point chain's own.  Each preset
 × twilight × Sun × Moon × stars model, random atmospheres and dates 1950–2050.
@@ -34,10 +34,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from geoillum import moonmag, point, usno
-from geoillum.ephemeris import LocalSky, SourceDirection, compute_ephemeris
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.light import moonmag, usno
+from geoillum.pipeline import point
+from geoillum.astro.ephemeris import LocalSky, SourceDirection, compute_ephemeris
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 JD_1950 = float(julian_date(1950, 1, 1))
 JD_2050 = float(julian_date(2050, 12, 31))

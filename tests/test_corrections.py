@@ -12,13 +12,13 @@ import erfa
 import numpy as np
 import pytest
 
-from geoillum import atmosphere as atm
-from geoillum import sources
-from geoillum.coordinates import ecliptic_to_equatorial, enu_to_altaz, equatorial_to_enu, gmst_deg
-from geoillum.ephemeris import compute_ephemeris
-from geoillum.moon import illuminated_fraction, moon_ecliptic, phase_angle
-from geoillum.sun import AU_KM, sun_ecliptic
-from geoillum.timescale import J2000, day_of_year, julian_centuries, julian_date
+from geoillum.light import atmosphere as atm
+from geoillum.light import sources
+from geoillum.astro.coordinates import ecliptic_to_equatorial, enu_to_altaz, equatorial_to_enu, gmst_deg
+from geoillum.astro.ephemeris import compute_ephemeris
+from geoillum.astro.moon import illuminated_fraction, moon_ecliptic, phase_angle
+from geoillum.astro.sun import AU_KM, sun_ecliptic
+from geoillum.astro.timescale import J2000, day_of_year, julian_centuries, julian_date
 
 DEG = 1.0
 DATA = pathlib.Path(__file__).resolve().parent / "data" / "de421_reference.npz"

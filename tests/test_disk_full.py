@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import job
+from geoillum.pipeline import job
 from geoillum.cli import main
 from geoillum.config import load_config
 from geoillum.errors import OutputError

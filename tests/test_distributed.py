@@ -1,6 +1,6 @@
 """Tiled runs on dask.distributed (issue 7): bit-identical to in-process runs, seams, faults, resume.
 
-The reference is always the in-process run of the same config (``geoillum.job.run_job``);
+The reference is always the in-process run of the same config (``geoillum.pipeline.job.run_job``);
 the chunks are tiny (16×16 on a 64×80 crop of a real DEM), so most cells sit next to a seam.
 """
 from __future__ import annotations
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import distributed, job, tiling
+from geoillum import distributed
+from geoillum.pipeline import job, tiling
 from geoillum.cli import main
 from geoillum.config import load_config
 from geoillum.errors import InputError

@@ -1,6 +1,6 @@
 """``output.tiles`` (issue 7): per-tile stacks written by the workers, bit-identical to in-process tiles.
 
-The references are in-process runs of the same config (``geoillum.job.run_job``): the tiled one
+The references are in-process runs of the same config (``geoillum.pipeline.job.run_job``): the tiled one
 (the whole grid computed at once and cut into tiles) and the single stack.  Chunks = tiles =
 horizon blocks are tiny (16×16 on a 64×80 crop of a real DEM), so most cells sit next to a seam.
 Tiles are read back with the ``OpenEXR`` package (a reader geoillum does not use to write).
@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import distributed, job, tiling
+from geoillum import distributed
+from geoillum.pipeline import job, tiling
 from geoillum.cli import main
 from geoillum.config import load_config
 from geoillum.errors import InputError
@@ -302,12 +303,12 @@ def test_local_cluster_workers_are_warm_before_the_first_task(client):
     # warmed-up process once it is back): this asserts what each one holds, not when it came
     got = client.run(lambda dask_worker: (getattr(dask_worker, "geoillum_warm_up_s", None),
                                           sorted(m for m in __import__("sys").modules
-                                                 if m in ("geoillum.engine", "geoillum.terrain.shadows",
+                                                 if m in ("geoillum.pipeline.engine", "geoillum.terrain.shadows",
                                                           "geoillum.io.tiles", "OpenImageIO"))))
     assert len(got) == 2
     for warm_s, mods in got.values():
         assert warm_s is not None and warm_s > 0
-        assert mods == ["OpenImageIO", "geoillum.engine", "geoillum.io.tiles", "geoillum.terrain.shadows"]
+        assert mods == ["OpenImageIO", "geoillum.io.tiles", "geoillum.pipeline.engine", "geoillum.terrain.shadows"]
 
 
 @pytest.mark.parametrize("tiles, key", [

@@ -8,13 +8,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import engine, surface
+from geoillum.pipeline import engine
+from geoillum.light import surface
 from geoillum.pipeline import compile_scene
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.scene import resolve_scene
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.config.scene import resolve_scene
 from geoillum.terrain import cell_geometry
-from geoillum.timescale import julian_date
+from geoillum.astro.timescale import julian_date
 
 from test_engine_rules import _dem, _eph, _rough, _terrain, _timestep
 
@@ -138,7 +139,7 @@ def test_a_cast_shadow_zeroes_the_direct_light_and_nothing_else():
 def test_level_ground_gets_the_point_chain_s_light_at_twilight(hour, sun, parallax):
     # 46.5°N 8°E around the June solstice: civil and nautical dusk and a pre-dawn with the Sun;
     # the Moon's own sky alone (the Sun disabled) as it rises (-0.9°) and once up (2.7°)
-    from geoillum.point import evaluate
+    from geoillum.pipeline.point import evaluate
 
     z = np.full((5, 6), 400.0)
     dem = _dem(z, lat=46.5, lon=8.0)
@@ -198,7 +199,7 @@ def test_only_the_stages_a_timestep_needs_run():
 def test_the_twilight_sky_on_a_tilted_plane_and_in_a_trench(sky_view):
     # the sky term is diffuse: a plane tilted by S gets (1 + cos S)/2 of the horizontal value, and
     # the floor of a V trench with walls at beta only its sky view, cos beta (with terrain.sky_view)
-    from geoillum.point import evaluate
+    from geoillum.pipeline.point import evaluate
 
     from test_engine_rules import _plane
 

@@ -1,7 +1,7 @@
 """The raster engine's rules, one at a time (issue 13): where directions are evaluated, which
 source gets the lunar parallax, starlight and airglow on tilted and shaded cells, nodata.
 
-References: the per-cell direction of :func:`geoillum.ephemeris.source_direction` in float64
+References: the per-cell direction of :func:`geoillum.astro.ephemeris.source_direction` in float64
 (itself validated against DE421 in ``test_ephemeris_de421.py``), the isotropic-sky view of an
 infinite tilted plane, (1 + cos S) / 2 (Dozier & Marks 1990), and Eq. 20 with the zenith.
 """
@@ -10,14 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum import engine
+from geoillum.pipeline import engine
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.engine import Stages, light_timestep
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.job import prepare_terrain
-from geoillum.scene import resolve_scene
+from geoillum.pipeline.engine import Stages, light_timestep
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.pipeline.job import prepare_terrain
+from geoillum.config.scene import resolve_scene
 from geoillum.terrain import cell_geometry
-from geoillum.timescale import julian_date
+from geoillum.astro.timescale import julian_date
 
 JD = float(julian_date(2026, 3, 4, 21, 30, 0.0))  # the Moon well up over Europe, the Sun down
 

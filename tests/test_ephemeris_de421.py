@@ -29,8 +29,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from geoillum.coordinates import altaz_to_enu
-from geoillum.ephemeris import compute_ephemeris, local_sky
+from geoillum.astro.coordinates import altaz_to_enu
+from geoillum.astro.ephemeris import compute_ephemeris, local_sky
 
 DEG = 1.0
 DATA = pathlib.Path(__file__).resolve().parent / "data" / "de421_reference.npz"

@@ -15,7 +15,7 @@ import types
 import pytest
 
 from badfiles import make_dem, write_cfg
-from geoillum import job
+from geoillum.pipeline import job
 from geoillum.config import json_schema, load_config, validate_mapping
 
 BASE = {"dem": "builtin:jacksboro", "times": ["2026-06-21T10:00:00Z"], "scene": {"preset": "undeger2009"},
@@ -187,7 +187,7 @@ def test_what_decides_an_output_byte_outside_the_config_changes_the_fingerprint(
     """Besides the config: the horizon block lattice (the blocks a tiled run's horizons are
     computed in, which set their float32 rounding), the DEM's shape, geoillum's version and
     which config file the run belongs to (every part records it)."""
-    from geoillum import tiling
+    from geoillum.pipeline import tiling
 
     make_dem(tmp_path / "dem.tif")
     cfg = load_config(write_cfg(tmp_path))

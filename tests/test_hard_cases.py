@@ -27,14 +27,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from geoillum import surface, usno
+from geoillum.light import surface, usno
 from geoillum.pipeline import compile_scene
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.ephemeris import SourceDirection, compute_ephemeris
-from geoillum.models import OPTIONS, PRESETS
-from geoillum.point import POINT_KEYS, evaluate
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.astro.ephemeris import SourceDirection, compute_ephemeris
+from geoillum.config.options import OPTIONS, PRESETS
+from geoillum.pipeline.point import POINT_KEYS, evaluate
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 JD_1600 = float(julian_date(1600, 1, 1))
 JD_2500 = float(julian_date(2500, 12, 31))

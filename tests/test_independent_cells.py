@@ -36,7 +36,7 @@ import pytest
 
 import synthetic_dems as sd
 from geoillum.accuracy.harness import light_dem
-from geoillum.scene import resolve_scene
+from geoillum.config.scene import resolve_scene
 from geoillum.terrain import open_dem
 
 skyfield_api = pytest.importorskip("skyfield.api")

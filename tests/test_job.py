@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import engine, job
-from geoillum.pipeline import light as light_stages
+from geoillum.pipeline import engine, job
+from geoillum.pipeline import effects as light_stages
 from geoillum.cli import main
 from geoillum.config import load_config
 
@@ -210,7 +210,7 @@ def test_lambert_term_matches_gdaldem_hillshade(tmp_path):
     geom = cell_geometry(dem)
     ny, nx = dem.shape
     conv = float(np.asarray(geom["convergence_deg"].values)[ny // 2, nx // 2])
-    from geoillum.ephemeris import compute_ephemeris, source_direction
+    from geoillum.astro.ephemeris import compute_ephemeris, source_direction
 
     d = source_direction(compute_ephemeris(np.array(tp.jd)), "sun", float(np.asarray(geom["lat_deg"])[ny // 2, nx // 2]),
                          float(np.asarray(geom["lon_deg"])[ny // 2, nx // 2]))
@@ -223,7 +223,7 @@ def test_lambert_term_matches_gdaldem_hillshade(tmp_path):
     with rasterio.open(hs) as src:
         shade = src.read(1).astype(float)
     from geoillum.pipeline import compile_scene
-    from geoillum.scene import resolve_scene
+    from geoillum.config.scene import resolve_scene
 
     p = compile_scene(resolve_scene("undeger2009"))
     light = p.stage("sun").light(compute_ephemeris(np.array(tp.jd)), d, p.atmosphere.extinction_coefficient(),

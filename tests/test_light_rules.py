@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pytest
 
-from geoillum import atmosphere, moonmag, sources, usno
+from geoillum.light import atmosphere, moonmag, sources, usno
 from geoillum.errors import InputError
 from test_usno_functions import _phase_function_lux  # the Circular's P, written out there
 

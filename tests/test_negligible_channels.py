@@ -11,7 +11,7 @@ import numpy as np
 import geoillum
 from geoillum.config import load_config
 from geoillum.io.exr import read_exr_headers
-from geoillum.job import run_job
+from geoillum.pipeline.job import run_job
 
 NOON = "2026-09-22T18:00:00Z"  # Sun ~53° up at 36.6°N 84.2°W: the day sky dwarfs starlight
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from geoillum.moon import moon_ecliptic
-from geoillum.sun import sun_ecliptic
+from geoillum.astro.moon import moon_ecliptic
+from geoillum.astro.sun import sun_ecliptic
 
 AU_KM = 149597870.0  #: Eq. 5 "au (1 astronomical unit) is 149597870 km"
 EARTH_RADII_PER_AU = 23455.0  #: Eq. 5 "radii_earth is 23455 per au"
@@ -81,7 +81,7 @@ def test_sun_eq1_term_by_term():
 def test_moon_phase_angle_eq6_as_corrected():
     """Eq. 6 with MODEL-NOTES' atan2: φ = atan2(R sin LE, τ_moon − R cos LE), LE = arccos(cos β·cos(λ_sun − λ_moon)),
     R = au·τ_sun [km]; evaluated here from Eq. 1 and Eq. 5 outputs and compared to float64 rounding."""
-    from geoillum.moon import phase_angle
+    from geoillum.astro.moon import phase_angle
 
     jd = _jd()
     sl, _, sd = sun_ecliptic(jd)
@@ -99,9 +99,9 @@ def test_moon_phase_angle_eq6_as_corrected():
 def test_delta_t_moves_the_positions_to_tt_and_leaves_sidereal_time_in_ut():
     """compute_ephemeris(delta_t=True): Eq. 1 and Eq. 5 at TT = UT + ΔT, GMST (Algorithm 3) at UT.
     ΔT near 2000 is about 64 s (Espenak & Meeus: 63.8 s in 2000.0)."""
-    from geoillum.coordinates import gmst_deg
-    from geoillum.ephemeris import compute_ephemeris
-    from geoillum.timescale import delta_t_seconds
+    from geoillum.astro.coordinates import gmst_deg
+    from geoillum.astro.ephemeris import compute_ephemeris
+    from geoillum.astro.timescale import delta_t_seconds
 
     jd = np.array([2451545.0, 2451545.0 + 3652.5, 2433282.5])
     e = compute_ephemeris(jd, delta_t=True)
@@ -118,7 +118,7 @@ def test_delta_t_moves_the_positions_to_tt_and_leaves_sidereal_time_in_ut():
 
 def test_float32_and_integer_dates_are_read_as_float64():
     """Dates given as float32 or integers: the ephemeris of those values in float64, with float64 fields."""
-    from geoillum.ephemeris import compute_ephemeris
+    from geoillum.astro.ephemeris import compute_ephemeris
 
     jd64 = np.array([2451545.0, 2460000.0, 2433283.0])
     for jd in (jd64.astype(np.float32), jd64.astype(np.int64), [2451545, 2460000, 2433283]):
@@ -133,8 +133,8 @@ def test_float32_inputs_of_eq3_and_eq6_are_read_as_float64():
     """Eq. 3's obliquity of a float32 T, and Eq. 6's phase angle of a float32 Sun distance: the
     float64 results of those values (numpy would keep a float32 array float32 through a product
     with a Python float)."""
-    from geoillum.coordinates import obliquity_rad
-    from geoillum.moon import phase_angle
+    from geoillum.astro.coordinates import obliquity_rad
+    from geoillum.astro.moon import phase_angle
 
     t32 = np.array([-2.0, 0.26, 1.7], dtype=np.float32)
     assert obliquity_rad(t32).dtype == np.float64
@@ -151,7 +151,7 @@ def test_algorithm3_gmst_matches_iau1982_over_four_millennia():
     years 0–4000 (|T| ≤ 20), where the T³ term reaches 2e-4°, to 5e-6° (float64 day counts)."""
     import erfa
 
-    from geoillum.coordinates import gmst_deg
+    from geoillum.astro.coordinates import gmst_deg
 
     t = np.linspace(-20.0, 20.0, 161)
     jd = 2451545.0 + 36525.0 * t

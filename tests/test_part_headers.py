@@ -80,7 +80,7 @@ def run(de421, tmp_path_factory):
     make_dem(folder / "dem.tif", n=N)
     cfg = write_cfg(folder, output="path: out/stack.exr\nsummary: {thresholds_lux: [1.0, 1.0e9]}",
                     scene="{preset: planning}", times="[" + ", ".join(times) + "]")
-    from geoillum import job
+    from geoillum.pipeline import job
     from geoillum.io.exr import read_exr_headers
 
     job.run_job(load_config(cfg), progress=False)
@@ -154,7 +154,7 @@ def _the_headers_agree_with_point_for_the_same_scene(run):
     parallax, refraction on), place (the centre cell at 0 m) and instants, to float noise: both
     front ends wire the scene's options into the ephemeris alike (Delta T moves the Moon by
     ~0.01°, far inside the DE421 tolerances above)."""
-    from geoillum.point import illuminate_point
+    from geoillum.pipeline.point import illuminate_point
 
     pt = illuminate_point([h["geoillum:time"] for h in run["headers"]], CENTRE[0], CENTRE[1], preset="planning")
     for k, h in enumerate(run["headers"]):
@@ -175,7 +175,7 @@ def test_a_run_says_when_and_where_each_part_is_what_lit_it_and_how_long_it_last
 
 def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
     """job.durations_h: the midpoint rule [h]; a single instant stands for no time."""
-    from geoillum.job import durations_h
+    from geoillum.pipeline.job import durations_h
 
     assert durations_h(np.array([2461000.25])).tolist() == [0.0]
     np.testing.assert_allclose(durations_h(np.array([0.0, 1.0 / 24.0])), [0.5, 0.5], rtol=1e-12)
@@ -190,7 +190,7 @@ def test_each_instant_stands_for_half_the_gaps_to_its_neighbours():
 def _night_of_matches_the_almanac_at(de421, folder, site_lat, site_lon, date, tz):
     """Run ``times: {night_of: DATE}`` on the DEM in ``folder``; its first instant must be sunset at
     (site_lat, site_lon) by Skyfield's almanac on DE421 (USNO −0.833°), its last the next sunrise."""
-    from geoillum import job
+    from geoillum.pipeline import job
     from geoillum.io.exr import read_exr_headers
 
     eph, ts = de421

@@ -2,7 +2,7 @@
 
 Each expected value is written as the literal arithmetic of the paper, with the constants
 the paper prints (MODEL-NOTES fixes which reading), so the test reads like the hand
-computation it is.  End-to-end cases go through :func:`geoillum.point.illuminate_point`.
+computation it is.  End-to-end cases go through :func:`geoillum.pipeline.point.illuminate_point`.
 """
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from geoillum import atmosphere as atm
-from geoillum import sources, surface
-from geoillum.point import illuminate_point
-from geoillum.timescale import day_of_year, julian_date
+from geoillum.light import atmosphere as atm
+from geoillum.light import sources, surface
+from geoillum.pipeline.point import illuminate_point
+from geoillum.astro.timescale import day_of_year, julian_date
 
 LUX = 1.0
 REL = 1e-9  # the same arithmetic in another order: float noise only

@@ -1,7 +1,7 @@
 """The stage plan's decisions, each stated and checked on its own in well under a second.
 
 :mod:`tests.test_plan_soundness` proves the plan sound on 2 100 random (tile, instant) cases;
-this file states what each decision of :func:`geoillum.plan.make_plan` is, on fixed cases:
+this file states what each decision of :func:`geoillum.pipeline.plan.make_plan` is, on fixed cases:
 
 * the terrain stages a scene needs (horizons only for sector shadows or the sky view);
 * a disabled source is skipped as disabled and has no channel; a source up over the tile is
@@ -24,15 +24,15 @@ import math
 import numpy as np
 import pytest
 
-from geoillum import plan as plan_mod
+from geoillum.pipeline import plan as plan_mod
 from geoillum.accuracy.harness import make_dem
-from geoillum.coordinates import refraction_deg
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.job import coarse_grid
-from geoillum.plan import DIRECTION_MARGIN_DEG, NEGLIGIBLE, make_plan, tile_altitude_bounds
-from geoillum.scene import resolve_scene
+from geoillum.astro.coordinates import refraction_deg
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.pipeline.job import coarse_grid
+from geoillum.pipeline.plan import DIRECTION_MARGIN_DEG, NEGLIGIBLE, make_plan, tile_altitude_bounds
+from geoillum.config.scene import resolve_scene
 from geoillum.terrain import cell_geometry
-from geoillum.timescale import julian_date
+from geoillum.astro.timescale import julian_date
 
 from test_apparent_altitude import bennett_deg
 from test_ephemeris_de421 import ref  # noqa: F401  (the DE421 reference fixture)
@@ -199,8 +199,8 @@ def test_starlight_in_fog_at_night_is_kept_however_faint():
 
 def _stars_lux_from_the_engine(scene, z):
     """The engine's own ``stars.lux`` on a 10 m UTM tile of elevations ``z`` at midnight [lux]."""
-    from geoillum.engine import Stages, light_timestep
-    from geoillum.job import prepare_terrain
+    from geoillum.pipeline.engine import Stages, light_timestep
+    from geoillum.pipeline.job import prepare_terrain
 
     dem = make_dem(z, west_deg=440_000.0, north_deg=5_100_000.0, dx_deg=10.0, dy_deg=10.0, crs="EPSG:32632",
                    source="stars")
@@ -246,7 +246,7 @@ def test_the_night_floor_is_half_the_airglow_and_only_for_a_diffuse_background()
 
 
 def test_the_day_sky_floor_is_half_the_horizontal_sky_at_the_lowest_altitude():
-    from geoillum import usno
+    from geoillum.light import usno
 
     scene = resolve_scene("planning", {"terrain.sky_view": False, "refraction": "none"})
     dem = _tile(n=5, cell_deg=1.0)  # 4° of arc across: the Sun's altitude varies over the tile

@@ -14,12 +14,12 @@ cell at −430 m sees the Moon up to 6e-5° higher than the grid's 0 m); and mos
 the instant — or, for a polar cap, with the cap's size — where the plan's decision flips,
 found by bisection on the plan itself, so a weaker plan is met at its own boundary.
 
-The plan is built the way a run builds it (:func:`geoillum.job.coarse_grid` on
-:func:`geoillum.terrain.cell_geometry`, then :func:`geoillum.plan.make_plan`), and checked
+The plan is built the way a run builds it (:func:`geoillum.pipeline.job.coarse_grid` on
+:func:`geoillum.terrain.cell_geometry`, then :func:`geoillum.pipeline.plan.make_plan`), and checked
 against a brute-force evaluation of the source's apparent altitude at **every** cell
-(:func:`geoillum.ephemeris.source_direction`, float64, the cell's elevation, the scene's
+(:func:`geoillum.astro.ephemeris.source_direction`, float64, the cell's elevation, the scene's
 parallax and refraction) and against the raster engine itself
-(:func:`geoillum.engine.light_timestep` with a plan that keeps what was skipped):
+(:func:`geoillum.pipeline.engine.light_timestep` with a plan that keeps what was skipped):
 
 * a source skipped as below the horizon is at or below it at every cell, and forcing it
   in adds exactly 0 lx to every cell;
@@ -52,15 +52,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from geoillum import plan as plan_mod
+from geoillum.pipeline import plan as plan_mod
 from geoillum.accuracy.harness import make_dem
-from geoillum.engine import Stages, light_timestep
-from geoillum.ephemeris import compute_ephemeris, source_direction
-from geoillum.job import coarse_grid, prepare_terrain
-from geoillum.plan import DIRECTION_MARGIN_DEG, make_plan
-from geoillum.scene import resolve_scene
+from geoillum.pipeline.engine import Stages, light_timestep
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
+from geoillum.pipeline.job import coarse_grid, prepare_terrain
+from geoillum.pipeline.plan import DIRECTION_MARGIN_DEG, make_plan
+from geoillum.config.scene import resolve_scene
 from geoillum.terrain import cell_geometry
-from geoillum.timescale import julian_date
+from geoillum.astro.timescale import julian_date
 from geoillum.pipeline import compile_scene
 
 def _day_floor(scene, e, clat, clon, half):

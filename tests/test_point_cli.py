@@ -7,8 +7,8 @@ import json
 import pytest
 
 from geoillum.cli import main
-from geoillum.models import OPTIONS, PRESETS
-from geoillum.point import illuminate_point
+from geoillum.config.options import OPTIONS, PRESETS
+from geoillum.pipeline.point import illuminate_point
 
 EXPECTED_KEYS = [
     "time_utc", "julian_date",

@@ -1,6 +1,6 @@
 """Hard cases of the point chain: poles, the antimeridian, a source on the horizon and at the
 zenith, phase angle 0 and π, extreme visibility, 1600 and 2500, float32 places, domain errors,
-and a hypothesis sweep over presets × every option of :data:`geoillum.models.OPTIONS`.
+and a hypothesis sweep over presets × every option of :data:`geoillum.config.options.OPTIONS`.
 
 The sweep size is ``GEOILLUM_SWEEP_EXAMPLES`` (default 40 per test, so the file stays fast);
 ``GEOILLUM_SWEEP_EXAMPLES=2000 pytest tests/test_point_hard_cases.py -k sweep`` is the big run.
@@ -15,14 +15,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from geoillum import moonmag, sources, usno
-from geoillum.coordinates import enu_to_altaz
-from geoillum.ephemeris import compute_ephemeris
+from geoillum.light import moonmag, sources, usno
+from geoillum.astro.coordinates import enu_to_altaz
+from geoillum.astro.ephemeris import compute_ephemeris
 from geoillum.errors import InputError
-from geoillum.models import OPTIONS, PRESETS
-from geoillum.point import POINT_KEYS, evaluate, illuminate_point
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.config.options import OPTIONS, PRESETS
+from geoillum.pipeline.point import POINT_KEYS, evaluate, illuminate_point
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 DEG = 1.0
 LUX = 1.0
@@ -326,7 +326,7 @@ def test_every_option_value_on_a_fixed_grid(preset, key, value):
                                                          2 * math.pi, 1e-300, -1e-300, 5e-324, 1e6])))
 def test_fast_trig_matches_numpy(x):
     """The hot path's sin/cos (one SIMD tangent) and angle wrap agree with numpy to float noise."""
-    from geoillum import _fastmath as fm
+    from geoillum.astro import _fastmath as fm
 
     s, c = fm.sincos(np.float64(x))
     assert abs(s - np.sin(x)) <= 5e-16 and abs(c - np.cos(x)) <= 5e-16

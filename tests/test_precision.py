@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.coordinates import equatorial_to_enu, gmst_deg
-from geoillum.ephemeris import Ephemeris, compute_ephemeris, local_sky
-from geoillum.point import evaluate, illuminate_point
-from geoillum.scene import resolve_scene
-from geoillum.timescale import datetime64_to_jd, jd_to_datetime64, julian_date
+from geoillum.astro.coordinates import equatorial_to_enu, gmst_deg
+from geoillum.astro.ephemeris import Ephemeris, compute_ephemeris, local_sky
+from geoillum.pipeline.point import evaluate, illuminate_point
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import datetime64_to_jd, jd_to_datetime64, julian_date
 
 DEG = 1.0
 MODEL_SUN_DEG = 0.017 * DEG  #: MODEL-NOTES: the paper Sun is within 0.017° of DE421

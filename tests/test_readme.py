@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pathlib
 
-from geoillum.models import OPTIONS, PRESETS, markdown_table
+from geoillum.config.options import OPTIONS, PRESETS, markdown_table
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -16,7 +16,7 @@ def test_readme_opens_with_the_two_commands():
 
 def test_readme_options_table_is_the_registry():
     text = (ROOT / "README.md").read_text()
-    assert markdown_table() in text, "README options table is stale: paste geoillum.models.markdown_table()"
+    assert markdown_table() in text, "README options table is stale: paste geoillum.config.options.markdown_table()"
 
 
 def test_undeger2009_preset_turns_every_beyond_paper_option_off():

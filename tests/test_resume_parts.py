@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import engine, job
+from geoillum.pipeline import engine, job
 from geoillum.config import load_config
 from geoillum.errors import GeoillumWarning
 from geoillum.io.exr_header import incomplete

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import geoillum
-from geoillum import engine, job
+from geoillum.pipeline import engine, job
 from geoillum.cli import main
 from geoillum.cli.signals import Terminated, terminate_as_interrupt
 from geoillum.config import load_config

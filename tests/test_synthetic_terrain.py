@@ -293,7 +293,7 @@ def test_shadows_and_sky_view_on_a_dem_whose_first_row_is_on_the_pole(tmp_path):
     gets a sky-view factor in (0, 1] and a finite total (it failed with a ZeroDivisionError)."""
     import geoillum
     from badfiles import write_cfg
-    from geoillum import job
+    from geoillum.pipeline import job
     from geoillum.config import load_config
 
     cell = 0.01  # [deg]

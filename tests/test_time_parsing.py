@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from geoillum.errors import GeoillumWarning, InputError
-from geoillum.timescale import (
+from geoillum.astro.timescale import (
     calendar_from_jd,
     datetime64_to_jd,
     datetime_to_jd,

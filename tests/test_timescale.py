@@ -12,9 +12,9 @@ import erfa
 import numpy as np
 import pytest
 
-from geoillum.coordinates import gmst_deg
+from geoillum.astro.coordinates import gmst_deg
 from geoillum.errors import InputError
-from geoillum.timescale import (
+from geoillum.astro.timescale import (
     calendar_from_jd,
     datetime64_to_jd,
     datetime_to_jd,

@@ -1,17 +1,17 @@
 """The observer's place on the ellipsoid, lunar parallax, refraction of a direction, and the
 azimuth field, against references written outside geoillum (issue 13).
 
-* :func:`geoillum.coordinates.observer_offset_enu_km` against PROJ (``pyproj``, EPSG:4979 →
+* :func:`geoillum.astro.coordinates.observer_offset_enu_km` against PROJ (``pyproj``, EPSG:4979 →
   EPSG:4978 geodetic → Earth-centred Cartesian on WGS84), rotated into the local
   east-north-up axes by the textbook rotation written out here: to 1 mm.
-* :func:`geoillum.coordinates.topocentric`: a body at a known Earth-centred position (the
+* :func:`geoillum.astro.coordinates.topocentric`: a body at a known Earth-centred position (the
   Moon's distance, and a near one at 7000 km where parallax is tens of degrees) seen from an
   observer that PROJ places: direction and distance of body − observer, to 1e-12.
-* :func:`geoillum.coordinates.refract_enu`: the refracted vector is a unit vector with the
+* :func:`geoillum.astro.coordinates.refract_enu`: the refracted vector is a unit vector with the
   azimuth kept and the altitude raised by the refraction of Bennett's formula (as written out
   in tests/test_apparent_altitude.py), for vectors that rounding leaves a hair longer than 1
   (straight up and down).
-* :func:`geoillum.ephemeris.source_direction`'s ``altitude_deg`` / ``azimuth_deg`` fields (the
+* :func:`geoillum.astro.ephemeris.source_direction`'s ``altitude_deg`` / ``azimuth_deg`` fields (the
   DE421 tests compare its vector): rebuilt into a direction, within the Sun's and the Moon's
   DE421 tolerances of Skyfield's apparent alt/az (tests/data/de421_reference.npz); and the
   default is geocentric (no parallax), which DE421's geocentric Moon tells from topocentric.
@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geoillum.coordinates import observer_offset_enu_km, refract_enu, topocentric
-from geoillum.ephemeris import compute_ephemeris, source_direction
+from geoillum.astro.coordinates import observer_offset_enu_km, refract_enu, topocentric
+from geoillum.astro.ephemeris import compute_ephemeris, source_direction
 
 pyproj = pytest.importorskip("pyproj")
 
@@ -148,7 +148,7 @@ def test_the_default_direction_is_geocentric(ref):
 
 def test_enu_to_altaz_is_the_altitude_and_the_clockwise_azimuth_of_the_vector():
     """Altitude = asin(up) of a unit vector, azimuth = atan2(east, north) in [0, 360), at any length."""
-    from geoillum.coordinates import enu_to_altaz
+    from geoillum.astro.coordinates import enu_to_altaz
 
     rng = np.random.default_rng(11)
     alt = rng.uniform(-90.0, 90.0, 500)
@@ -164,7 +164,7 @@ def test_enu_to_altaz_is_the_altitude_and_the_clockwise_azimuth_of_the_vector():
 
 def test_local_sky_is_source_direction_for_both_with_the_same_options(ref):
     """local_sky passes the place, the elevation and the options on: parallax from 0 and 8 km up."""
-    from geoillum.ephemeris import local_sky
+    from geoillum.astro.ephemeris import local_sky
 
     eph = compute_ephemeris(ref["jd_ut1"][:200])
     lat, lon = ref["lat"][:200], ref["lon"][:200]
@@ -184,8 +184,8 @@ def test_local_sky_is_source_direction_for_both_with_the_same_options(ref):
 
 def test_the_defaults_are_sea_level_and_bennett():
     """Omitted elevation is 0 m (the WGS84 ellipsoid, PROJ's h = 0); omitted refraction model is Bennett's."""
-    from geoillum.coordinates import refraction_deg
-    from geoillum.ephemeris import local_sky
+    from geoillum.astro.coordinates import refraction_deg
+    from geoillum.astro.ephemeris import local_sky
 
     lat = np.array(LATS)
     want = to_enu(ecef_km(lat, 10.0, 0.0), lat, 10.0)
@@ -206,7 +206,7 @@ def test_the_defaults_are_sea_level_and_bennett():
 
 
 def test_enu_array_stacks_the_broadcast_components():
-    from geoillum.coordinates import enu_array
+    from geoillum.astro.coordinates import enu_array
 
     e, n, u = np.array([[1.0], [2.0]]), np.array([3.0, 4.0, 5.0]), np.float64(6.0)
     got = enu_array((e, n, u))

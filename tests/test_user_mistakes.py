@@ -249,8 +249,8 @@ def test_far_date_accuracy_that_the_warning_states_is_measured_against_erfa():
     import erfa
     import numpy as np
 
-    from geoillum.ephemeris import FAR_ERROR_DEG, compute_ephemeris
-    from geoillum.timescale import julian_date
+    from geoillum.astro.ephemeris import FAR_ERROR_DEG, compute_ephemeris
+    from geoillum.astro.timescale import julian_date
 
     def unit(v):
         return v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -299,7 +299,7 @@ def test_one_bad_time_is_worded_the_same_by_point_run_and_preview(capsys, tmp_pa
 
 def _stop_at_compute(monkeypatch, capsys, seen: list):
     """Make the point chain record the stderr printed so far, then stop with a user error."""
-    import geoillum.point as point_mod
+    import geoillum.pipeline.point as point_mod
     from geoillum.errors import InputError
 
     def fake(*args, **kwargs):
@@ -480,7 +480,7 @@ def test_preview_time_outside_the_run_is_refused(capsys, tmp_path, command):
 
 
 def test_preview_time_outside_a_night_is_refused_before_terrain_work(capsys, tmp_path, monkeypatch):
-    import geoillum.job as job
+    import geoillum.pipeline.job as job
 
     def no_terrain(*a, **k):
         raise AssertionError("terrain work started")

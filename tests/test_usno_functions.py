@@ -1,7 +1,7 @@
 """USNO Circular 171 (and the Explanatory Supplement's Moon) as functions: each stated rule of
 the Circular checked on its own, against the Circular's formulas written out here.
 
-* REFR and the Moon's parallax (:func:`geoillum.usno.apparent_altitude_deg`): the printed
+* REFR and the Moon's parallax (:func:`geoillum.light.usno.apparent_altitude_deg`): the printed
   formula h + 1/tan(h + 8.6/(h + 4.42))/60 from −5/6° up, nothing below; the Moon first
   lowered by 0.95°·cos h;
 * the lunar phase function P (with its Sun–Moon and topocentric distance terms) and the
@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from geoillum import atmosphere, moonmag, nightsky, usno
+from geoillum.light import atmosphere, moonmag, nightsky, usno
 from geoillum.errors import InputError
 
 

@@ -1,4 +1,4 @@
-"""The warning for dates outside the validated 1950–2050 (geoillum.ephemeris.warn_unvalidated_dates).
+"""The warning for dates outside the validated 1950–2050 (geoillum.astro.ephemeris.warn_unvalidated_dates).
 
 What it promises: one :class:`~geoillum.errors.GeoillumWarning` when any date lies outside
 [1950-01-01, 2051-01-01) UT — none inside, however many dates — naming what was given, the
@@ -14,7 +14,7 @@ import warnings
 
 import pytest
 
-from geoillum.ephemeris import FAR_ERROR_DEG, warn_unvalidated_dates
+from geoillum.astro.ephemeris import FAR_ERROR_DEG, warn_unvalidated_dates
 from geoillum.errors import GeoillumWarning
 
 JD_1950 = 2433282.5

@@ -1,7 +1,7 @@
 """Beyond-paper photometric models against their published sources.
 
-geoillum.moonmag (Allen / Krisciunas & Schaefer Moon), geoillum.usno (USNO Circular 171 and
-the Explanatory Supplement tables), geoillum.nightsky (natural night background).  The
+geoillum.light.moonmag (Allen / Krisciunas & Schaefer Moon), geoillum.light.usno (USNO Circular 171 and
+the Explanatory Supplement tables), geoillum.light.nightsky (natural night background).  The
 reference values are typed in from the publications in tests/data/circular171_tables.py.
 Tolerances are in dex (log10 units): 0.01 dex = 2.3 %.
 """
@@ -14,7 +14,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from geoillum import moonmag, nightsky, usno
+from geoillum.light import moonmag, nightsky, usno
 from geoillum.errors import InputError
 
 _spec = importlib.util.spec_from_file_location(

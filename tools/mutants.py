@@ -38,7 +38,7 @@ of edited functions); ``--resume`` tests only the never-checked ones (a run cut 
 selection changes (a listed test file appears, or a test failing without mutants is left out).
 
 After a run, mutmut's own commands work inside a group's folder, e.g.
-``cd mutants/plan && ../../.venv/bin/mutmut show geoillum.plan.x_make_plan__mutmut_7``
+``cd mutants/plan && ../../.venv/bin/mutmut show geoillum.pipeline.plan.x_make_plan__mutmut_7``
 (or ``browse``, or ``run NAME`` to retest one mutant after adding a test).
 """
 from __future__ import annotations
@@ -145,25 +145,25 @@ PRESENTATION = ("TimestepPlan.describe", "RunPlan.describe", "Stages.table")
 
 
 GROUPS: dict[str, Group] = {
-    "timescale": _g(["geoillum/timescale.py"], T_TIME + ["tests/test_time_parsing.py", "tests/test_config.py"]),
-    "ephemeris": _g(["geoillum/sun.py", "geoillum/moon.py", "geoillum/coordinates.py", "geoillum/ephemeris.py"],
+    "timescale": _g(["geoillum/astro/timescale.py"], T_TIME + ["tests/test_time_parsing.py", "tests/test_config.py"]),
+    "ephemeris": _g(["geoillum/astro/sun.py", "geoillum/astro/moon.py", "geoillum/astro/coordinates.py", "geoillum/astro/ephemeris.py"],
                     T_TIME + ["tests/test_point_hard_cases.py", "tests/test_precision.py",
                               "tests/test_bright_limb.py", "tests/test_apparent_altitude.py",
                               "tests/test_topocentric.py", "tests/test_validated_dates_warning.py",
                               "tests/test_paper_series.py"]),
-    "light": _g(["geoillum/sources.py", "geoillum/moonmag.py", "geoillum/usno.py", "geoillum/nightsky.py",
-                 "geoillum/atmosphere.py", "geoillum/pipeline/light.py",
+    "light": _g(["geoillum/light/sources.py", "geoillum/light/moonmag.py", "geoillum/light/usno.py", "geoillum/light/nightsky.py",
+                 "geoillum/light/atmosphere.py", "geoillum/pipeline/effects.py",
                   "geoillum/pipeline/stages.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
-    "surface": _g(["geoillum/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
+    "surface": _g(["geoillum/light/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),
-    "plan": _g(["geoillum/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
+    "plan": _g(["geoillum/pipeline/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
                                                          "tests/test_continuity.py", "tests/test_apparent_altitude.py"],
                deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
-    "engine": _g(["geoillum/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py", "tests/test_engine_rules.py",
+    "engine": _g(["geoillum/pipeline/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py", "tests/test_engine_rules.py",
                                                            "tests/test_engine_edges.py"],
                  deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
-    "job": _g(["geoillum/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
-              {"geoillum/job.py": JOB_FUNCTIONS}),
+    "job": _g(["geoillum/pipeline/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
+              {"geoillum/pipeline/job.py": JOB_FUNCTIONS}),
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
     # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
     "geometry": _g(["geoillum/terrain/geometry.py"],
@@ -214,7 +214,7 @@ def module_of(path: str) -> str:
 
 
 def split_name(mutant: str) -> tuple[str, str]:
-    """``geoillum.plan.x_make_plan__mutmut_7`` -> (``geoillum.plan``, ``make_plan``); a method
+    """``geoillum.pipeline.plan.x_make_plan__mutmut_7`` -> (``geoillum.pipeline.plan``, ``make_plan``); a method
     ``geoillum.io.georef.xǁGeorefǁwindow__mutmut_2`` -> (``geoillum.io.georef``, ``Georef.window``)."""
     head = mutant.rsplit("__mutmut_", 1)[0]
     m = re.match(r"^(.*?)\.x(?:_|ǁ)(.*)$", head)

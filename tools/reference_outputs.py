@@ -97,9 +97,9 @@ def _plain(v):
 
 def run_config(path: pathlib.Path, folder: pathlib.Path) -> dict | str:
     """The digests of one shipped config's stack, or why it was left out."""
-    from geoillum import job
+    from geoillum.pipeline import job
     from geoillum.config import validate_mapping
-    from geoillum.config_yaml import parse_yaml
+    from geoillum.config.yaml_io import parse_yaml
     from geoillum.errors import InputError
 
     data = parse_yaml(path.read_text(), source=str(path))[0]

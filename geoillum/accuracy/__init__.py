@@ -1,6 +1,6 @@
 """The accuracy study (``geoillum accuracy``) and test harnesses.
 
-:func:`run_study` measures every accuracy knob of :mod:`geoillum.models` against a reference
+:func:`run_study` measures every accuracy knob of :mod:`geoillum.config.options` against a reference
 nobody here wrote, beside its time; :func:`write_report` writes the Markdown report and the
 plot.  :func:`light_dem` / :func:`make_dem` (``harness``) light an in-memory DEM with the
 raster engine.

@@ -13,8 +13,8 @@ import warnings
 
 import numpy as np
 
-from ..coordinates import altaz_to_enu
-from ..ephemeris import compute_ephemeris, source_direction
+from ..astro.coordinates import altaz_to_enu
+from ..astro.ephemeris import compute_ephemeris, source_direction
 from .common import Row, Skipped, best_time, separation_deg
 
 JD_1950, JD_2050 = 2433282.5, 2469807.5

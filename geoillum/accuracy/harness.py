@@ -1,7 +1,7 @@
 """Light an in-memory DEM at given times: the raster engine without files.
 
 :func:`light_dem` runs the same steps as ``geoillum run`` (cell geometry → stage plan →
-prepared terrain → :func:`geoillum.engine.light_timestep` per timestep) and returns the
+prepared terrain → :func:`geoillum.pipeline.engine.light_timestep` per timestep) and returns the
 channels as float32 ``(time, y, x)`` arrays.  :func:`make_dem` builds a DEM ``DataArray`` in
 the project's convention (CONTRIBUTING.md) from a plain array.  The accuracy study and the
 hard-case tests use both; a caller that wants rasters in memory can too.
@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import PreparedTerrain, Stages, light_timestep
-from ..ephemeris import compute_ephemeris
-from ..job import coarse_grid, prepare_terrain
+from ..pipeline.engine import PreparedTerrain, Stages, light_timestep
+from ..astro.ephemeris import compute_ephemeris
+from ..pipeline.job import coarse_grid, prepare_terrain
 from ..pipeline import compile_scene
-from ..plan import RunPlan, make_plan
-from ..scene import Scene
+from ..pipeline.plan import RunPlan, make_plan
+from ..config.scene import Scene
 
 
 def make_dem(z, *, west_deg=0.0, north_deg=0.0, dx_deg=1.0 / 1200, dy_deg=1.0 / 1200, crs="EPSG:4326",

@@ -6,7 +6,7 @@ References
   :mod:`geoillum.accuracy.reference_data` (not geoillum's ``kastenyoung1989`` code path,
   which is one of the rows).
 * Atmosphere: the clear-sky direct beam of USNO Circular 171 (Janiczek & DeYoung 1987) as
-  implemented in :mod:`geoillum.usno`, whose program output is checked against the
+  implemented in :mod:`geoillum.light.usno`, whose program output is checked against the
   Circular's Table A by ``tests/test_validated_models.py``.  It is a single clear sky, so a
   low visibility is *expected* to differ: the rows show how far each setting is from it.
 * Moon: Allen's tabulated phase law (Astrophysical Quantities, 1973) on V(0) = −12.73 with
@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import atmosphere as atm
-from .. import moonmag, sources, usno
+from ..light import atmosphere as atm
+from ..light import moonmag, sources, usno
 from .common import Row, best_time
 from .reference_data import AMS_TWILIGHT_LUX, allen_moon_lux, kasten_young_1989_airmass, ALLEN_PHASE_LAW_DEG_DMAG
 

@@ -27,7 +27,7 @@ def _lambert(z, dx, dy, dtype):
 
 
 def raster_rows(*, quick: bool) -> list[Row]:
-    from ..job import load_dem
+    from ..pipeline.job import load_dem
     from ..terrain import cell_geometry
 
     dem = load_dem("builtin:jacksboro")
@@ -55,7 +55,7 @@ def exr_rows(*, quick: bool) -> tuple[list[Row], list[Skipped]]:
         from ..io.exr import Georef, open_stack, write_part_file
     except Exception as exc:
         return [], [Skipped("EXR", f"OpenImageIO unavailable: EXR rows skipped ({exc})")]
-    from ..job import load_dem
+    from ..pipeline.job import load_dem
 
     dem = load_dem("builtin:jacksboro")
     z = np.asarray(dem.values, dtype=np.float64)

@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from ..engine import Stages, light_timestep
-from ..scene import resolve_scene
+from ..pipeline.engine import Stages, light_timestep
+from ..config.scene import resolve_scene
 from .common import Row, Skipped, best_time
 from ..pipeline import compile_scene
 from .harness import light_dem, make_dem
@@ -39,8 +39,8 @@ def _tile_dem(n):
 
 
 def direction_rows(*, quick: bool) -> list[Row]:
-    from ..ephemeris import compute_ephemeris
-    from ..timescale import julian_date
+    from ..astro.ephemeris import compute_ephemeris
+    from ..astro.timescale import julian_date
 
     n = 161 if quick else 601
     dem = _tile_dem(n)
@@ -82,9 +82,9 @@ def direction_rows(*, quick: bool) -> list[Row]:
 
 def _twilight_corner_row(dem, base):
     """Per-cell raster vs the point chain at the tile corners while the Sun is down (sky light)."""
-    from ..ephemeris import compute_ephemeris
-    from ..point import evaluate
-    from ..timescale import julian_date
+    from ..astro.ephemeris import compute_ephemeris
+    from ..pipeline.point import evaluate
+    from ..astro.timescale import julian_date
 
     scene = resolve_scene("undeger2009", {**base, "directions": "per_cell", "skip_negligible": False})
     n = dem.shape[0]
@@ -205,7 +205,7 @@ def normals_rows(*, quick: bool) -> tuple[list[Row], list[Skipped]]:
 
 # -------------------------------------------------------------------------------- shadows
 def _shadow_dems(quick: bool):
-    from ..job import load_dem
+    from ..pipeline.job import load_dem
     from ..terrain import cell_geometry
 
     n = 160 if quick else 400

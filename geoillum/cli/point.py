@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from ..errors import InputError
-from ..models import OPTIONS, PRESETS
+from ..config.options import OPTIONS, PRESETS
 
 
 def add_parser(sub):
@@ -36,7 +36,7 @@ def add_parser(sub):
 
 
 def _parse_options(pairs):
-    from ..scene import parse_option_value
+    from ..config.scene import parse_option_value
 
     out = {}
     for pair in pairs:
@@ -49,7 +49,7 @@ def _parse_options(pairs):
 
 def _read_csv(path):
     """(jd, lat, lon, elevation_m) arrays of a CSV time,lat,lon[,elevation_m]; InputError names the line."""
-    from ..point import east_longitude_deg
+    from ..pipeline.point import east_longitude_deg
     from ..userfiles import read_text
 
     text = read_text(path, what="--csv", kind="CSV file")
@@ -71,8 +71,8 @@ def _read_csv(path):
 
 def _csv_row(row: dict, where: str) -> tuple[float, float, float, float]:
     """(jd, lat, lon, elevation_m) of one CSV row; ``where`` names the file and line."""
-    from ..point import check_longitude_deg
-    from ..timescale import parse_instant
+    from ..pipeline.point import check_longitude_deg
+    from ..astro.timescale import parse_instant
 
     row = {(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in row.items()}
     for col in ("time", "lat", "lon"):
@@ -105,7 +105,7 @@ PROGRESS_EVERY_S = 5.0  #: a progress line at most this often on a non-terminal 
 
 
 def run(args) -> int:
-    from ..ephemeris import warn_unvalidated_dates
+    from ..astro.ephemeris import warn_unvalidated_dates
 
     if args.preset not in PRESETS:
         raise InputError(f"--preset: unknown preset {args.preset!r}; choose one of {', '.join(PRESETS)}")
@@ -125,7 +125,7 @@ def run(args) -> int:
 
 def _single_place(args):
     """(jd, lat, lon, elevation) of --lat/--lon/--elevation and --time [--until --step]."""
-    from ..point import east_longitude_deg
+    from ..pipeline.point import east_longitude_deg
 
     if args.lat is None or args.lon is None or not args.time:
         raise InputError("give --lat, --lon and --time (or --csv FILE)")
@@ -141,7 +141,7 @@ def _single_place(args):
 def _times(args) -> np.ndarray:
     """Julian dates of --time, or of --time to --until every --step (counted before allocating)."""
     from ..errors import warn
-    from ..timescale import jd_range, jd_range_count, parse_instant, parse_step_seconds
+    from ..astro.timescale import jd_range, jd_range_count, parse_instant, parse_step_seconds
 
     start = parse_instant(args.time, what="--time")
     if not args.until:
@@ -166,8 +166,8 @@ def _times(args) -> np.ndarray:
 
 def _write(jd, lat, lon, el, args, options) -> None:
     """Compute and print the rows CHUNK_ROWS at a time, with progress on stderr for long requests."""
-    from ..point import POINT_KEYS, illuminate_jd
-    from ..scene import nest_dotted
+    from ..pipeline.point import POINT_KEYS, illuminate_jd
+    from ..config.scene import nest_dotted
 
     n = jd.size
     progress = _Progress(n, sys.stderr)

@@ -20,7 +20,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..config import load_config
-    from ..job import run_job
+    from ..pipeline.job import run_job
 
     cfg = load_config(args.config)
     if args.scheduler:

@@ -7,8 +7,8 @@ in-process run, and so are the pixels, bit for bit.
 
 How a run goes
 --------------
-1. The client does what :func:`geoillum.job.run_job` does before any cell is lit
-   (:func:`geoillum.job.start_job`): it reads the DEM, computes the global cell geometry,
+1. The client does what :func:`geoillum.pipeline.job.run_job` does before any cell is lit
+   (:func:`geoillum.pipeline.job.start_job`): it reads the DEM, computes the global cell geometry,
    resolves the times, evaluates the ephemeris once per timestep and makes the stage plan
    **once** for the whole DEM (so every chunk skips exactly what the whole-DEM run skips).
    It saves the DEM and the geometry as ``.npy`` files in the run cache (workers memory-map
@@ -16,17 +16,17 @@ How a run goes
    worker (:func:`.backend.stage_inputs`).
 2. One *terrain* task per chunk: normals from the chunk read with a 1-cell halo (clipped at
    the DEM edge, where the in-process edge rule applies unchanged), horizons and sky view on
-   the global block lattice of :mod:`geoillum.tiling` (the in-process run uses the same
+   the global block lattice of :mod:`geoillum.pipeline.tiling` (the in-process run uses the same
    lattice), every whole-DEM quantity (tile centre, mean ``dy``, convergence, per-row
    ``dx``) taken from the global grid, never from the chunk.
-3. One *light* task per (chunk, batch of timesteps): :func:`geoillum.engine.light_timestep`
+3. One *light* task per (chunk, batch of timesteps): :func:`geoillum.pipeline.engine.light_timestep`
    on the chunk for each planned timestep of the batch.
 4. The outputs, in one of two modes:
 
    * **one stack** (default, :class:`.backend.DaskBackend`): every task writes its pixels
      atomically to its own ``.npz`` in ``<output cache>/tiles-c<chunk>-b<block>/``; the client
      assembles one timestep at a time (memory: one full-size part) and hands it to
-     :func:`geoillum.job.run_job`'s own writer loop: same EXR parts, attributes, night
+     :func:`geoillum.pipeline.job.run_job`'s own writer loop: same EXR parts, attributes, night
      summary, GIS exports and previews as an in-process run.
    * **one stack per tile** (``output.tiles``, :mod:`.tiles`): the chunks are the tiles; each
      task writes its parts straight into its tile's hidden part folder, a *finish* task per
@@ -51,7 +51,7 @@ from __future__ import annotations
 import shutil
 
 from ..io.atomic import remove_temps
-from ..job import RunSummary, run_job
+from ..pipeline.job import RunSummary, run_job
 from .backend import BATCH_TIMESTEPS, RETRIES, DaskBackend, TaskRunner, stage_inputs
 from .scheduler import WARM_PRELOAD, connect, local_cluster
 from .tiles import TileRun, run_tiles
@@ -63,14 +63,14 @@ __all__ = ["run_distributed", "connect", "local_cluster", "DaskBackend", "TileRu
 def run_distributed(cfg, *, scheduler, progress: bool = True, stream=None, dry_run: bool = False,
                     chunk: int | None = None, batch: int | None = None, retries: int = RETRIES,
                     _kill_once=None) -> RunSummary:
-    """Run a loaded config on dask.distributed; same outputs as :func:`geoillum.job.run_job`.
+    """Run a loaded config on dask.distributed; same outputs as :func:`geoillum.pipeline.job.run_job`.
 
     Parameters
     ----------
     cfg : RunConfig — from :func:`geoillum.config.load_config`.
     scheduler : str or distributed.Client — ``local:N``, ``tcp://HOST:PORT`` or a client.
     chunk : int — chunk side [cells]; default: the horizon block side
-        (:func:`geoillum.tiling.horizon_block_cells`), one chunk per block.  With
+        (:func:`geoillum.pipeline.tiling.horizon_block_cells`), one chunk per block.  With
         ``output.tiles`` the chunks are the tiles (``output.tiles.side_cells``).
     batch : int — timesteps per task; default :data:`BATCH_TIMESTEPS`.
     retries : int — retries of a task that raised.

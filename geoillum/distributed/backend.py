@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import tiling
+from ..pipeline import tiling
 from ..pipeline import as_pipeline
 from ..errors import GeoillumError, InputError
-from ..job import _row_dx, horizon_block
+from ..pipeline.job import _row_dx, horizon_block
 from . import tasks
 
 #: timesteps per light task
@@ -150,7 +150,7 @@ class _FullTerrain:
 
 
 class DaskBackend(TaskRunner):
-    """The ``backend`` of :func:`geoillum.job.run_job` that runs chunks on a dask cluster (one stack)."""
+    """The ``backend`` of :func:`geoillum.pipeline.job.run_job` that runs chunks on a dask cluster (one stack)."""
 
     def __init__(self, client, *, chunk=None, batch=None, retries=RETRIES, kill_once=None, folders=None):
         super().__init__(client, retries=retries)

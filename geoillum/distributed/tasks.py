@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import tiling
+from ..pipeline import tiling
 from ..pipeline import as_pipeline
 from ..errors import OutputError
 from ..io.space import write_error
@@ -99,7 +99,7 @@ def _kill_hook(spec, ch):
 # ------------------------------------------------------------------------------ terrain
 def terrain_task(spec: Spec, ch: tiling.Chunk):
     """Normals, slope, aspect, horizons and sky view of one chunk → ``terrain_<chunk>.npz``."""
-    from ..engine import Stages
+    from ..pipeline.engine import Stages
     from ..terrain.normals import normals_array
 
     path = os.path.join(spec.folder, f"terrain_{ch.name}.npz")
@@ -141,10 +141,10 @@ _LAST_TERRAIN: dict = {}
 
 
 def _chunk_terrain(spec: Spec, ch: tiling.Chunk, terrain_path, arrays=None):
-    """The :class:`~geoillum.engine.PreparedTerrain` of a chunk's core, whole-DEM scalars included.
+    """The :class:`~geoillum.pipeline.engine.PreparedTerrain` of a chunk's core, whole-DEM scalars included.
 
     ``arrays``: the terrain file's arrays when the caller has them (else read from the file)."""
-    from ..engine import PreparedTerrain
+    from ..pipeline.engine import PreparedTerrain
 
     st = os.stat(terrain_path)
     key = (ch.name, str(terrain_path), st.st_mtime_ns, st.st_size)  # a rewritten file is read again
@@ -175,7 +175,7 @@ def _chunk_terrain(spec: Spec, ch: tiling.Chunk, terrain_path, arrays=None):
 
 def _lit(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result, stages):
     """``(index, timestep, terrain, channels, skipped)`` for each timestep index: the chunk lit."""
-    from ..engine import light_timestep
+    from ..pipeline.engine import light_timestep
 
     terrain = _chunk_terrain(spec, ch, terrain_result[0])
     for i in indices:
@@ -188,7 +188,7 @@ def _lit(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result, stage
 # ------------------------------------------------------------------------------ single stack
 def light_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result):
     """Light one chunk at the timesteps ``indices`` → ``light_<chunk>_<first>.npz`` (single-stack mode)."""
-    from ..engine import Stages
+    from ..pipeline.engine import Stages
 
     path = os.path.join(spec.folder, f"light_{ch.name}_t{indices[0]:06d}.npz")
     if _readable(path):
@@ -209,7 +209,7 @@ def light_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_result)
 # ------------------------------------------------------------------------------ tiles
 def terrain_tile_task(spec: Spec, ch: tiling.Chunk, tiles):
     """:func:`terrain_task`, then the ``terrain`` part of the chunk's tile (output.tiles)."""
-    from ..engine import Stages
+    from ..pipeline.engine import Stages
     from ..io.part_names import TERRAIN_PART
 
     path, reused, seconds, info = terrain_task(spec, ch)
@@ -234,10 +234,10 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
 
     ``info``: ``{"computed": [timestep index...], "skipped": {index: [(stage, why)...]}}``.
     """
-    from ..engine import Stages
+    from ..pipeline.engine import Stages
     from ..io.part_names import part_name_for_time
-    from ..job import _complete, _part_attrs
-    from ..timescale import jd_to_iso
+    from ..pipeline.job import _complete, _part_attrs
+    from ..astro.timescale import jd_to_iso
 
     stack = tiles.stack(ch.core.r0, ch.core.r1, ch.core.c0, ch.core.c1)
     names = {i: part_name_for_time(jd_to_iso(plan.timesteps[i].jd)) for i in indices}
@@ -257,7 +257,7 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
 
 def finish_tile_task(tiles, window, light_results):
     """Night summary and assembly of one tile, once every light task of its chunk is done."""
-    from ..engine import Stages
+    from ..pipeline.engine import Stages
 
     del light_results  # a dependency only: this task runs after them
     stack = tiles.stack(*window)

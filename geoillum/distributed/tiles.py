@@ -13,11 +13,11 @@ import sys
 import time
 import uuid
 
-from ..engine import Stages
+from ..pipeline.engine import Stages
 from ..errors import InputError
-from ..job import RunSummary, start_job
+from ..pipeline.job import RunSummary, start_job
 from ..io import safety
-from ..job_outputs import Progress
+from ..pipeline.job_outputs import Progress
 from . import tasks
 from .backend import BATCH_TIMESTEPS, RETRIES, TaskRunner, stage_inputs
 

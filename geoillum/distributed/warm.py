@@ -51,7 +51,7 @@ def warm_up() -> float:
     """Run a tiny tiled job in this process (imports, numba kernels, EXR writer); returns seconds."""
     t0 = time.perf_counter()
     from ..config import validate_mapping
-    from ..job import run_job
+    from ..pipeline.job import run_job
     from . import tasks  # noqa: F401  (what a task imports)
 
     set_image_threads()

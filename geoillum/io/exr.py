@@ -48,12 +48,10 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from .atomic import atomic_path, check_writable_folder
-from .exr_header import (_Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, incomplete,
-                         read_exr_headers)
+from .exr_header import (_Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, incomplete, read_exr_headers)
 from .georef import Georef
 from .space import write_error
-from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time,
-                         time_from_part_name)
+from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time, time_from_part_name)
 from .stack import open_stack
 from .summary import NightSummary
 

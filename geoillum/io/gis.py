@@ -30,8 +30,7 @@ import numpy as np
 from ..errors import GeoillumError, InputError
 from .atomic import temp_name, _remove, _replace
 from .space import write_error
-from .cf import (TIME_CALENDAR, TIME_UNITS, _attr_value, _check_layer, _seconds, _split, _target, _var_attrs,
-                 grid_mapping_attrs, units_for, xy_coord_attrs)
+from .cf import (TIME_CALENDAR, TIME_UNITS, _attr_value, _check_layer, _seconds, _split, _target, _var_attrs, grid_mapping_attrs, units_for, xy_coord_attrs)
 from .geotiff import write_geotiff, write_geotiffs
 from .georef import Georef
 

@@ -23,7 +23,7 @@ def parse_time_utc(text) -> np.datetime64:
 
     Raises
     ------
-    InputError — the text is not an ISO 8601 time (:func:`geoillum.timescale.parse_instant`).
+    InputError — the text is not an ISO 8601 time (:func:`geoillum.astro.timescale.parse_instant`).
     """
     import datetime as dt
 
@@ -32,7 +32,7 @@ def parse_time_utc(text) -> np.datetime64:
     if isinstance(text, dt.datetime):
         t = text
     else:  # the one time parser, so `preview --time` words a bad time as `point --time` does
-        from ..timescale import jd_to_datetime64, parse_instant
+        from ..astro.timescale import jd_to_datetime64, parse_instant
 
         return jd_to_datetime64(parse_instant(str(text), what="--time")).astype("datetime64[ns]")
     if t.tzinfo is not None:

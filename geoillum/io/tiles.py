@@ -311,7 +311,7 @@ def _read_channel(path, channel: str) -> np.ndarray:
 class TiledStackWriter:
     """The in-process run's writer for ``output.tiles``: cuts each whole-grid part into the tiles.
 
-    Same calls as :class:`~geoillum.io.exr.ExrStackWriter` where :func:`geoillum.job.run_job`
+    Same calls as :class:`~geoillum.io.exr.ExrStackWriter` where :func:`geoillum.pipeline.job.run_job`
     uses them (``has_part``, ``add_terrain``, ``add_timestep``, ``close``); the night summary
     is computed per tile at :meth:`close`, from the stored parts, exactly as a worker does.
     Tiles already finished by an earlier run of the same config are not touched.

@@ -1,6 +1,6 @@
 """The scene compiled once into stages: which effects run, with which model, adding which channels.
 
-:func:`compile_scene` is the one place that reads a :class:`~geoillum.scene.Scene`'s options
+:func:`compile_scene` is the one place that reads a :class:`~geoillum.config.scene.Scene`'s options
 (``scene["moon.model"]`` and the rest) to choose what runs.  It returns a :class:`Pipeline`:
 
 * :attr:`Pipeline.light` — the light stages the scene calls for, in the order the engine sums
@@ -14,8 +14,8 @@
 A light stage (:class:`LightStage`) says which channels it adds (with units), decides per
 timestep whether it is needed (its own rigorous bound: :meth:`LightStage.decide`), lights a
 block of cells (:meth:`LightStage.compute`) and a set of points (:meth:`LightStage.point`).
-The plan (:mod:`geoillum.plan`) runs the decisions, the engine (:mod:`geoillum.engine`) the
-blocks, the point chain (:mod:`geoillum.point`) the points; the exports, ``--dry-run`` and the
+The plan (:mod:`geoillum.pipeline.plan`) runs the decisions, the engine (:mod:`geoillum.pipeline.engine`) the
+blocks, the point chain (:mod:`geoillum.pipeline.point`) the points; the exports, ``--dry-run`` and the
 accuracy study read the channels.  :data:`LIGHT_STAGES` lists the stage builders;
 :func:`register_stage` adds one (CONTRIBUTING.md, "How to add an effect").
 """
@@ -27,8 +27,8 @@ from typing import Callable
 
 import numpy as np
 
-from .. import atmosphere as atm
-from ..scene import Scene
+from ..light import atmosphere as atm
+from ..config.scene import Scene
 
 
 # ------------------------------------------------------------------------------ shared settings
@@ -53,7 +53,7 @@ class Directions:
     moon_parallax: bool  #: topocentric Moon
 
     def options(self, source: str) -> dict:
-        """Keyword arguments of :func:`geoillum.ephemeris.source_direction` for ``source``."""
+        """Keyword arguments of :func:`geoillum.astro.ephemeris.source_direction` for ``source``."""
         return dict(parallax=self.moon_parallax and source == "moon", refraction=self.refraction)
 
 
@@ -187,12 +187,12 @@ def register_stage(builder: Callable, *, options=(), before: str | None = None,
                    accuracy: tuple | None = None) -> None:
     """Add a light-stage builder (and its scene options) to the registry.
 
-    ``options`` are :class:`geoillum.models.Option` entries for the scene keys the stage reads;
+    ``options`` are :class:`geoillum.config.options.Option` entries for the scene keys the stage reads;
     ``before`` names a registered builder's stage to insert before (default: at the end);
     ``accuracy`` is ``(family, rows)`` for the accuracy study.  The scene model is rebuilt so
     that the new keys validate.
     """
-    from .. import models, scene as scene_module
+    from ..config import options as models, scene as scene_module
 
     if accuracy is not None:
         STAGE_ACCURACY[accuracy[0]] = accuracy[1]
@@ -209,7 +209,7 @@ def register_stage(builder: Callable, *, options=(), before: str | None = None,
 
 def unregister_stage(builder: Callable, *, options=(), accuracy: tuple | None = None) -> None:
     """Undo :func:`register_stage` (tests)."""
-    from .. import models, scene as scene_module
+    from ..config import options as models, scene as scene_module
 
     if accuracy is not None:
         STAGE_ACCURACY.pop(accuracy[0], None)
@@ -275,7 +275,7 @@ def _airmass_model(scene: Scene) -> str:
 @functools.lru_cache(maxsize=64)
 def compile_scene(scene: Scene) -> Pipeline:
     """Resolve every option of ``scene`` once into a :class:`Pipeline` (cached per scene)."""
-    from . import light  # noqa: F401  (registers the built-in stages)
+    from . import effects as light  # noqa: F401  (registers the built-in stages)
 
     terrain = TerrainPlan(
         normals_method=scene["terrain.normals"],

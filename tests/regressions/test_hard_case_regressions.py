@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from geoillum.accuracy.harness import light_dem, make_dem
-from geoillum.point import evaluate
-from geoillum.scene import resolve_scene
-from geoillum.timescale import julian_date
+from geoillum.pipeline.point import evaluate
+from geoillum.config.scene import resolve_scene
+from geoillum.astro.timescale import julian_date
 
 TWILIGHT_REL_TOL = 1e-3  #: per-cell sky light vs the point chain at the same cell [-]
 

@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .ephemeris import Ephemeris, source_direction
-from .pipeline import Pipeline, as_pipeline
-from .pipeline.light import NEGLIGIBLE
-from .scene import Scene
-from .timescale import jd_to_iso
+from ..astro.ephemeris import Ephemeris, source_direction
+from . import Pipeline, as_pipeline
+from .effects import NEGLIGIBLE
+from ..config.scene import Scene
+from ..astro.timescale import jd_to_iso
 
 #: Slack on the altitude bounds for what the coarse grid does not see [deg]: a cell's height
 #: (with parallax a cell 9 km up sees the Moon ≤ 0.0014° lower than the grid's 0 m), the
@@ -81,7 +81,7 @@ class RunPlan:
 def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, half_diag_deg, scene):
     """(max, min) apparent altitude of a source over a tile, from a coarse grid + margin [deg].
 
-    Every cell is within ``half_diag_deg`` of arc of a coarse node (:func:`geoillum.job.coarse_grid`).
+    Every cell is within ``half_diag_deg`` of arc of a coarse node (:func:`geoillum.pipeline.job.coarse_grid`).
     The geometric altitude of the Sun (or the geocentric Moon) changes by at most the angle
     between two places' verticals, that arc; with parallax the topocentric Moon by at most
     (1 + R/(d − R)) times it (the observer moves R per radian, R ≤ :data:`PARALLAX_RADIUS_KM`).
@@ -99,7 +99,7 @@ def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, ha
     margin = stretch * half_diag_deg + DIRECTION_MARGIN_DEG
     hi, lo = float(np.max(alt)) + margin, float(np.min(alt)) - margin
     if dirs.refraction != "none":
-        from .coordinates import refraction_deg
+        from ..astro.coordinates import refraction_deg
 
         hi, lo = (h + float(refraction_deg(np.clip(h, -90.0, 90.0), model=dirs.refraction)) for h in (hi, lo))
     return hi, lo

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import surface
-from .coordinates import enu_array
-from .ephemeris import Ephemeris, SourceDirection, source_direction
-from .pipeline import Pipeline, as_pipeline
-from .pipeline.light import full32 as _full32
+from ..light import surface
+from ..astro.coordinates import enu_array
+from ..astro.ephemeris import Ephemeris, SourceDirection, source_direction
+from . import Pipeline, as_pipeline
+from .effects import full32 as _full32
 from .plan import TimestepPlan
 
 
@@ -165,7 +165,7 @@ def light_timestep(terrain: PreparedTerrain, scene, eph: Ephemeris, tplan: Times
     out: dict[str, np.ndarray] = {}
     total = np.zeros(shape, dtype=np.float32)  # the output precision; see plan.FLOAT32_HALF_ULP
     planned_skips = dict(tplan.skipped)
-    for stage in pipeline.light:  # in summation order: the stars last (see geoillum.plan)
+    for stage in pipeline.light:  # in summation order: the stars last (see geoillum.pipeline.plan)
         if not stage.runs(tplan):
             if any(p in planned_skips for p in stage.parts):
                 stages.skip(f"light.{stage.name}")

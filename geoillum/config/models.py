@@ -15,9 +15,9 @@ from typing import Annotated, Literal, Optional
 import pydantic
 from pydantic import ConfigDict, Field, StrictBool, field_validator
 
-from . import config_times as ct
-from .config_times import Instant, TimesSpec, _tagged
-from .io.exr import COMPRESSIONS, LAYOUTS, PIXEL_TYPES
+from . import times as ct
+from .times import Instant, TimesSpec, _tagged
+from ..io.exr import COMPRESSIONS, LAYOUTS, PIXEL_TYPES
 from .scene import SceneModel, scene_from_model
 
 __all__ = ["ConfigModel", "OutputModel", "PreviewsModel", "SummaryModel", "TilesModel", "DemSource", "OUTPUT_LAYERS",
@@ -267,7 +267,7 @@ def _expand_dem(v, base: pathlib.Path, check: bool) -> tuple[list[str], list[tup
     for i, item in enumerate(items):
         where = loc if single else loc + (str(i),)
         if item.startswith("builtin:"):
-            from .terrain.sample import BUILTIN
+            from ..terrain.sample import BUILTIN
 
             if item not in BUILTIN:
                 problems.append((where, f"unknown built-in DEM {item!r}; available: {', '.join(BUILTIN)}"))

@@ -138,7 +138,7 @@ FAR_ERROR_DEG = {"1600-2500": (0.02, 0.22), "year 0": (0.12, 1.2)}
 
 def warn_unvalidated_dates(jd, *, what: str = "times", counted: bool = True) -> None:
     """One warning when any Julian date (UT) [d] lies outside the validated 1950–2050, with what is known there."""
-    from .errors import warn
+    from ..errors import warn
     from .timescale import jd_to_iso
 
     jd = np.asarray(jd, dtype=np.float64).ravel()

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Table 1: extinction coefficient C by sky condition [-]
 SKY_EXTINCTION = {"clear": 0.21, "partly-cloudy": 0.80}

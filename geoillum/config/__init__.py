@@ -6,8 +6,8 @@ path with its YAML line: ``scene.atmosphere.visibility_km (line 14): must be > 0
 Nothing is created or written while loading.
 
 One pydantic model, :class:`ConfigModel`, validates the whole file in one pass: ``dem``,
-``times`` (:mod:`geoillum.config_times`), ``scene`` (the registry-generated
-:data:`geoillum.scene.SceneModel`) and ``output``.  ``extra="forbid"`` everywhere, so a
+``times`` (:mod:`geoillum.config.times`), ``scene`` (the registry-generated
+:data:`geoillum.config.scene.SceneModel`) and ``output``.  ``extra="forbid"`` everywhere, so a
 misspelt key is an error.  The shipped JSON Schema
 (``geoillum/schema/geoillum-config.schema.json``) is generated from the same model by
 :func:`json_schema` / :func:`write_schema` (``python -m geoillum.config --write-schema``).
@@ -15,8 +15,8 @@ misspelt key is an error.  The shipped JSON Schema
 Relative paths resolve against the config file's folder.  ``dem: builtin:jacksboro`` names
 the sample DEM shipped with matplotlib (read by :mod:`geoillum.terrain.sample`).
 
-Layout: YAML parsing and problem formatting in :mod:`geoillum.config_yaml`, the pydantic
-models in :mod:`geoillum.config_models`; this module loads, builds the frozen
+Layout: YAML parsing and problem formatting in :mod:`geoillum.config.yaml_io`, the pydantic
+models in :mod:`geoillum.config.models`; this module loads, builds the frozen
 :class:`RunConfig`, writes the schema and describes a config, and re-exports the rest.
 """
 from __future__ import annotations
@@ -31,21 +31,20 @@ from typing import Any
 import numpy as np
 import pydantic
 
-from . import config_times as ct
-from .config_models import (OUTPUT_LAYERS, _LAYOUT_ALIASES, ConfigModel, DemSource, OutputModel, _expand_dem,
-                            _is_glob, _resolve, _side_path)
-from .config_yaml import _format_problems, _LineMap, parse_yaml
-from .errors import ConfigError, InputError
-from .models import defaults_for
+from . import times as ct
+from .models import (OUTPUT_LAYERS, _LAYOUT_ALIASES, ConfigModel, DemSource, OutputModel, _expand_dem, _is_glob, _resolve, _side_path)
+from .yaml_io import _format_problems, _LineMap, parse_yaml
+from ..errors import ConfigError, InputError
+from .options import defaults_for
 from .scene import Scene, scene_from_model
-from .timescale import jd_to_iso, parse_instant
-from .userfiles import read_text
+from ..astro.timescale import jd_to_iso, parse_instant
+from ..userfiles import read_text
 
 __all__ = ["load_config", "validate_mapping", "RunConfig", "OutputConfig", "PreviewsConfig", "SummaryConfig",
            "TilesConfig",
            "ConfigModel", "json_schema", "write_schema", "describe", "SCHEMA_PATH", "OUTPUT_LAYERS"]
 
-SCHEMA_PATH = pathlib.Path(__file__).with_name("schema") / "geoillum-config.schema.json"
+SCHEMA_PATH = pathlib.Path(__file__).resolve().parents[1] / "schema" / "geoillum-config.schema.json"
 SCHEMA_ID = "https://geoillum.invalid/schema/geoillum-config.schema.json"
 
 
@@ -54,7 +53,7 @@ def _layers(model: OutputModel, scene: Scene) -> tuple[str, ...]:
     (the lux of each light stage, total.lux, luminance, the shadow masks)."""
     if model.layers is not None:
         return tuple(model.layers)
-    from .pipeline import compile_scene
+    from ..pipeline import compile_scene
 
     return tuple(c.name for c in compile_scene(scene).channels)
 
@@ -221,7 +220,7 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
                     output=output, name=model.name, description=model.description, model=model,
                     lines=dict(lines))
     if cfg.times_kind != "night":  # a night's times need the DEM: the run checks those (job.plan_run)
-        from .job_outputs import check_preview_times
+        from ..pipeline.job_outputs import check_preview_times
 
         check_preview_times(cfg, cfg.resolve_times())
     return cfg

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import sources, surface
+from ..light import sources, surface
 from .stages import LIGHT_STAGES, Channel, Disabled, LightStage
 
 ZENITH_ENU = np.array([0.0, 0.0, 1.0])
@@ -108,7 +108,7 @@ class Sun(DirectSource):
         e_toa = sources.sun_extraterrestrial_lux(eph.day_of_year, model=self.sun_distance,
                                                  distance_au=eph.sun_distance_au)  # Eq. 9 / 10
         if self.model == "circular171":
-            from .. import usno
+            from ..light import usno
 
             e_dn = np.where(alt > 0, usno.sun_direct_normal_lux(alt), 0.0)
             return SourceLight(np.broadcast_to(e_toa, np.shape(alt)), e_dn, d.enu)
@@ -124,14 +124,14 @@ class Moon(DirectSource):
         """The Moon above the atmosphere [lux] by this stage's model."""
         if self.model == "undeger2009":
             return sources.moon_extraterrestrial_lux_undeger(eph.phase_angle_rad, distance_km)  # Eq. 11-13
-        from .. import moonmag
+        from ..light import moonmag
 
         return moonmag.moon_toa_illuminance_lux(eph.phase_angle_rad, distance_km, model=self.model)
 
     def light(self, eph, d, c, atmosphere):
         alt = d.altitude_deg
         if self.model == "circular171":
-            from .. import usno
+            from ..light import usno
 
             phase_deg = np.degrees(eph.phase_angle_rad)
             e_dn = np.where(alt > 0, usno.moon_direct_normal_lux(alt, phase_deg, eph.moon_distance_km), 0.0)
@@ -161,7 +161,7 @@ class Sky(LightStage):
     source is up; below the horizon, the Sun's twilight model.  One ``sky.lux`` channel."""
 
     sky_sources: tuple = ()  #: ("sun", "moon") that are enabled
-    twilight_model: str = "janiczek1987"  #: or "urban2013" (:func:`geoillum.usno.twilight_sky_lux`)
+    twilight_model: str = "janiczek1987"  #: or "urban2013" (:func:`geoillum.light.usno.twilight_sky_lux`)
     sky_view: bool = False  #: weighted by the sky-view factor (then no floor holds in a canyon)
     name: str = "sky"
     diffuse: bool = True
@@ -177,7 +177,7 @@ class Sky(LightStage):
     def horizontal_lux(self, eph, source: str, altitude_deg):
         """Sky light of ``source`` on a horizontal plane at apparent altitudes [deg] [lux]; grows
         with the altitude (the plan bounds it with that)."""
-        from .. import usno
+        from ..light import usno
 
         alt = np.asarray(altitude_deg, dtype=np.float64)
         if source == "sun":
@@ -191,7 +191,7 @@ class Sky(LightStage):
         return any(p in tplan.diffuse for p in self.parts)
 
     def decide(self, ctx, part):
-        from ..plan import half_ulp32
+        from .plan import half_ulp32
 
         s = part.split(".")[0]
         hi, _ = ctx.bounds(s)
@@ -209,7 +209,7 @@ class Sky(LightStage):
         """While the Sun is up over the whole tile (the day-sky term grows with altitude) and
         without sky-view weighting (a deep canyon can see little sky), every cell gets at least
         half the horizontal sky light at the lowest solar altitude over the tile."""
-        from .. import usno
+        from ..light import usno
 
         if "sun.sky" not in ctx.diffuse or self.sky_view:
             return 0.0
@@ -251,7 +251,7 @@ def _build_sky(scene, built):
 @dataclass(frozen=True)
 class Stars(LightStage):
     """Starlight: Eq. 14 as a source at the zenith through the atmosphere (``undeger2009``), or
-    the diffuse night background with airglow (``airglow``, :mod:`geoillum.nightsky`)."""
+    the diffuse night background with airglow (``airglow``, :mod:`geoillum.light.nightsky`)."""
 
     model: str = "undeger2009"  #: or "airglow"
     sky_view: bool = False
@@ -269,7 +269,7 @@ class Stars(LightStage):
         return SourceLight(e_toa, atmosphere.transmit(e_toa, alt, c), enu)
 
     def background_lux(self) -> float:
-        from .. import nightsky
+        from ..light import nightsky
 
         return float(nightsky.night_background_horizontal_lux())
 
@@ -288,7 +288,7 @@ class Stars(LightStage):
         return 0.5 * self.background_lux()
 
     def decide(self, ctx, part):
-        from ..plan import half_ulp32
+        from .plan import half_ulp32
 
         floor = ctx.floor_lux(self)
         bound = self.bound_lux(ctx.pipeline.atmosphere)

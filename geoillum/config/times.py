@@ -30,8 +30,8 @@ import pydantic
 from pydantic import ConfigDict, Discriminator, Field, Tag
 from pydantic_core import PydanticCustomError
 
-from . import timescale as ts
-from .errors import InputError
+from ..astro import timescale as ts
+from ..errors import InputError
 
 _FORBID = ConfigDict(extra="forbid")
 
@@ -185,7 +185,7 @@ class TimesNight(pydantic.BaseModel):
 
 def _warn_unvalidated(jd, what: str, *, counted: bool = True) -> None:
     """One warning per times section whose instants leave the validated 1950–2050."""
-    from .ephemeris import warn_unvalidated_dates
+    from ..astro.ephemeris import warn_unvalidated_dates
 
     warn_unvalidated_dates(jd, what=what, counted=counted)
 
@@ -228,7 +228,7 @@ TimesSpec = _tagged({"~list": TimesList, "~range": TimesRange, "~night": TimesNi
 # --------------------------------------------------------------------------- resolution
 def sun_true_altitude_deg(jd, latitude_deg: float, longitude_deg: float) -> np.ndarray:
     """True (geometric) altitude of the Sun's centre at Julian dates ``jd`` (UT) [deg]."""
-    from .ephemeris import compute_ephemeris, source_direction
+    from ..astro.ephemeris import compute_ephemeris, source_direction
 
     eph = compute_ephemeris(np.asarray(jd, dtype=np.float64), delta_t=True)
     return np.asarray(source_direction(eph, "sun", latitude_deg, longitude_deg).true_altitude_deg)

@@ -145,7 +145,7 @@ def horizon_angles_blocked(read, shape, window: Window, *, dx_rows_m, dy_m: floa
     numpy.ndarray (K, *window.shape) float32 — horizon angles [rad], identical whatever the
     window (every cell's value comes from its own block).
     """
-    from .terrain import shadows as sh
+    from ..terrain import shadows as sh
 
     ny, nx = (int(v) for v in shape)
     dx = np.asarray(dx_rows_m, dtype=np.float64)

@@ -21,7 +21,7 @@ Models (``model=``)
     layer of airglow, dimmed by extinction k), and E_h = 2π ∫ B(Z) cos Z sin Z dZ.
     B_zen is given as a V surface brightness ``zenith_mag_arcsec2`` (default 22.0 mag/arcsec²,
     a natural dark sky) and converted with the same V zero point as
-    :func:`geoillum.moonmag.magnitude_to_lux` (m = 0 ↔ 2.535e-6 lux per arcsec²,
+    :func:`geoillum.light.moonmag.magnitude_to_lux` (m = 0 ↔ 2.535e-6 lux per arcsec²,
     i.e. 22.0 mag/arcsec² = 1.71e-4 cd/m²).  With k = 0.172 (K&S's V-band value) this gives
     0.77 mlx, within 0.02 dex of [1]_.
 
@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .moonmag import magnitude_to_lux
 
 __all__ = ["NIGHT_SKY_MODELS", "night_background_horizontal_lux", "sky_luminance_cd_m2"]
@@ -60,7 +60,7 @@ _WZ = _GL_W * (np.pi / 4.0)
 def sky_luminance_cd_m2(surface_brightness_mag_arcsec2):
     """Luminance of a sky of V surface brightness μ [cd/m²].
 
-    L = E(μ) per arcsec² × arcsec²/sr, with E from :func:`geoillum.moonmag.magnitude_to_lux`:
+    L = E(μ) per arcsec² × arcsec²/sr, with E from :func:`geoillum.light.moonmag.magnitude_to_lux`:
     22.0 mag/arcsec² → 1.71e-4 cd/m² (the usual 10.8e4·10^(−0.4 μ)).
 
     Parameters

@@ -1,6 +1,6 @@
 """Scenes: which effects a scene calls for, validated against the option registry.
 
-:data:`SceneModel` is a pydantic model generated from :data:`geoillum.models.OPTIONS`
+:data:`SceneModel` is a pydantic model generated from :data:`geoillum.config.options.OPTIONS`
 (nested like the YAML: ``moon: {parallax: true}``; ``extra="forbid"`` so a misspelt key
 fails).  :func:`resolve_scene` turns a preset plus overrides into a frozen :class:`Scene`.
 """
@@ -13,8 +13,8 @@ from typing import Any, Literal, Optional, Union
 import pydantic
 from pydantic import ConfigDict, Field, StrictBool
 
-from .errors import InputError
-from .models import OPTIONS, PRESETS, defaults_for
+from ..errors import InputError
+from .options import OPTIONS, PRESETS, defaults_for
 
 _FORBID = ConfigDict(extra="forbid")
 
@@ -61,7 +61,7 @@ def rebuild_scene_model() -> None:
     added to or removed from the registry (:func:`geoillum.pipeline.register_stage`)."""
     global SceneModel
     SceneModel = _build_models()
-    from . import config_models
+    from . import models as config_models
 
     config_models.ConfigModel.model_fields["scene"].annotation = SceneModel
     config_models.ConfigModel.model_fields["scene"].default_factory = SceneModel

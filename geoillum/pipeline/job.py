@@ -15,17 +15,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
 from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
-from .ephemeris import compute_ephemeris
-from .errors import DEMError, InputError, OutputError
+from ..astro.ephemeris import compute_ephemeris
+from ..errors import DEMError, InputError, OutputError
 from .plan import RunPlan, make_plan
-from .pipeline import as_pipeline
-from .scene import Scene
-from .timescale import jd_to_iso
-from .io import safety
-from .io.part_names import part_name_for_time
-from .io.space import needs_space
+from . import as_pipeline
+from ..config.scene import Scene
+from ..astro.timescale import jd_to_iso
+from ..io import safety
+from ..io.part_names import part_name_for_time
+from ..io.space import needs_space
 from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
 
 
@@ -66,16 +66,16 @@ class RunSummary:
 # ------------------------------------------------------------------------------ terrain
 def load_dem(spec, *, crs=None, bbox=None):
     """Open the DEM of a config: a path, a list of tiles, a glob, or ``builtin:jacksboro``."""
-    from .terrain.sample import is_builtin, open_builtin
+    from ..terrain.sample import is_builtin, open_builtin
 
     if is_builtin(spec) or (isinstance(spec, (list, tuple)) and len(spec) == 1 and is_builtin(spec[0])):
         dem = open_builtin(spec if isinstance(spec, str) else spec[0])
         if bbox is not None:
-            from .terrain.readers import crop_bbox
+            from ..terrain.readers import crop_bbox
 
             dem = crop_bbox(dem, bbox)
         return dem
-    from .terrain import open_dem
+    from ..terrain import open_dem
 
     return open_dem(spec, crs=crs, bbox=bbox)
 
@@ -83,7 +83,7 @@ def load_dem(spec, *, crs=None, bbox=None):
 def prepare_terrain(dem, scene, stages: Stages, *, geometry=None, k_norm=1.0) -> PreparedTerrain:
     """Geometry, normals and (when the scene's terrain plan asks) horizons and sky view of a DEM —
     once per run.  ``scene``: a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`."""
-    from .terrain import cell_geometry, normals
+    from ..terrain import cell_geometry, normals
 
     tp = as_pipeline(scene).terrain
     with stages("terrain.geometry"):
@@ -113,11 +113,11 @@ def prepare_terrain(dem, scene, stages: Stages, *, geometry=None, k_norm=1.0) ->
         dx_m=dx, dy_m=float(np.mean(dy)), k_norm=k_norm,
     )
     if tp.horizons:
-        from .terrain import shadows as sh
+        from ..terrain import shadows as sh
         from .tiling import Window, horizon_angles_blocked
 
         with stages("terrain.horizons"):
-            # on the global block lattice of geoillum.tiling, so that tiled runs are bit-identical
+            # on the global block lattice of geoillum.pipeline.tiling, so that tiled runs are bit-identical
             t.horizons = horizon_angles_blocked(lambda w: elev[w.slices], elev.shape, Window(0, ny, 0, nx),
                                                 dx_rows_m=_row_dx(dx, ny), dy_m=t.dy_m,
                                                 n_sectors=tp.sectors, max_distance_m=tp.max_distance_m)
@@ -148,7 +148,7 @@ def _row_dx(dx, ny):
 
 def coarse_grid(geom, ny, nx, n=9):
     """A coarse grid of cell centres and its half-diagonal [deg of arc]: no cell is farther than that
-    from its nearest node (the plan's bound, :func:`geoillum.plan.tile_altitude_bounds`).
+    from its nearest node (the plan's bound, :func:`geoillum.pipeline.plan.tile_altitude_bounds`).
 
     The nodes are every ``max(1, (cells − 1) // (n − 1))``-th row and column plus the last
     (edges included): from ``min(cells, n)`` to ``2n − 2`` a side (every cell while a side has
@@ -273,8 +273,8 @@ class JobStart:
 def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
     """Read the DEM, its geometry, the times, the ephemeris and the plan; then (unless
     ``dry_run``) the fingerprint, the output folder, the common attributes and the tiles."""
-    from .io.exr import Georef
-    from .terrain import cell_geometry
+    from ..io.exr import Georef
+    from ..terrain import cell_geometry
 
     scene = cfg.scene
     with stages("terrain.read"):
@@ -303,7 +303,7 @@ def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
 def output_targets(cfg, js: JobStart) -> list:
     """Every path this run writes (:mod:`geoillum.io.safety`): the stack or its per-timestep
     files, the exports, each GeoTIFF and preview PNG."""
-    from .io.exr import file_token_for_part
+    from ..io.exr import file_token_for_part
 
     out, plan = cfg.output, js.plan
     stamps = [part_name_for_time(jd_to_iso(tp.jd)) for tp in plan.timesteps]
@@ -326,7 +326,7 @@ def output_targets(cfg, js: JobStart) -> list:
 
 
 def horizon_block(scene, geom, ny: int) -> int:
-    """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.tiling`)."""
+    """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.pipeline.tiling`)."""
     from . import tiling
 
     dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
@@ -337,8 +337,8 @@ def horizon_block(scene, geom, ny: int) -> int:
 
 def tile_set(cfg, js: JobStart):
     """The :class:`~geoillum.io.tiles.TileSet` of a run with ``output.tiles`` (lattice, parts, weights)."""
-    from .io.exr import SUMMARY_PART, TERRAIN_PART, part_name_for_time
-    from .io.tiles import TileSet, tiles_folder
+    from ..io.exr import SUMMARY_PART, TERRAIN_PART, part_name_for_time
+    from ..io.tiles import TileSet, tiles_folder
 
     out, plan = cfg.output, js.plan
     side = out.tiles.side_cells or horizon_block(cfg.scene, js.geom, js.georef.height)
@@ -384,8 +384,8 @@ def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, b
 
 def _space_error(exc, cfg, js: JobStart):
     """``exc`` (a full disk) restated with the free space the run still needs (:mod:`geoillum.io.space`)."""
-    from .io.part_names import file_token_for_part
-    from .io.space import run_space_error
+    from ..io.part_names import file_token_for_part
+    from ..io.space import run_space_error
 
     out = cfg.output
     tokens = [file_token_for_part(part_name_for_time(jd_to_iso(tp.jd))) for tp in js.plan.timesteps]
@@ -406,8 +406,8 @@ def _space_error(exc, cfg, js: JobStart):
 
 def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: float, *, backend, progress, stream):
     """The body of :func:`run_job` once the job is started (and its outputs locked)."""
-    from .io.exr import ExrStackWriter, NightSummary
-    from .io.tiles import TiledStackWriter
+    from ..io.exr import ExrStackWriter, NightSummary
+    from ..io.tiles import TiledStackWriter
 
     scene = cfg.scene
     dem, geom, plan, eph, jd = js.dem, js.geom, js.plan, js.eph, js.jd
@@ -512,8 +512,8 @@ def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
     other output the run writes (``targets``, :func:`output_targets`): each NetCDF / Zarr
     store, GeoTIFF and preview PNG.  A folder alone is not enough (the run's safety check
     creates the output folders before this is asked)."""
-    from .io.exr import part_name_for_time, read_exr_headers
-    from .io.exr_header import incomplete
+    from ..io.exr import part_name_for_time, read_exr_headers
+    from ..io.exr_header import incomplete
 
     if out.layout != "multipart" or not out_path.is_file():
         return False
@@ -535,7 +535,7 @@ def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
 def _albedo(scene, dem):
     alb = as_pipeline(scene).albedo
     if isinstance(alb, str):
-        from .terrain import open_dem
+        from ..terrain import open_dem
 
         a = open_dem(alb, crs=dem.attrs.get("crs_wkt"))
         if a.shape != dem.shape:

@@ -15,8 +15,8 @@ from typing import Any
 import pydantic
 import yaml
 
-from .config_times import PROBLEM_TYPE, UNION_TAGS
-from .errors import ConfigError
+from .times import PROBLEM_TYPE, UNION_TAGS
+from ..errors import ConfigError
 from .scene import format_validation_error
 
 __all__ = ["parse_yaml"]
@@ -153,7 +153,7 @@ def _is_model(a) -> bool:
 def _known_keys(raw_loc) -> list[str] | None:
     """The keys of the config model where an unknown key was found (its pydantic ``loc``), or
     None when that place is not one model (a union of two)."""
-    from .config_models import ConfigModel
+    from .models import ConfigModel
 
     cands = [(None, ConfigModel)]
     for part in (str(p) for p in raw_loc[:-1]):

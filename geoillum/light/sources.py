@@ -1,8 +1,8 @@
 """Light at the top of the atmosphere from the Sun, the Moon and the stars (Eq. 9–14).
 
 Illuminance on a plane normal to the source's direction, just outside the atmosphere [lux].
-The validated (beyond-paper) Moon models live in :mod:`geoillum.moonmag` and
-:mod:`geoillum.usno`; :mod:`geoillum.chain` selects among them by name.
+The validated (beyond-paper) Moon models live in :mod:`geoillum.light.moonmag` and
+:mod:`geoillum.light.usno`; :mod:`geoillum.chain` selects among them by name.
 
 References
 ----------
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .moon import MOON_RADIUS_KM
+from ..astro.moon import MOON_RADIUS_KM
 
 SOLAR_ILLUMINANCE_CONSTANT_LUX = 127500.0  #: E_SC [lux]
 ORBIT_ECCENTRICITY = 0.01672  #: ε of Eq. 9 [-]

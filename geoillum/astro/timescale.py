@@ -17,7 +17,7 @@ import re
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 J2000 = 2451545.0  #: JD of 2000-01-01 12:00 [d]
 DAYS_PER_CENTURY = 36525.0
@@ -195,7 +195,7 @@ def parse_instant(text: str, *, what: str | None = "time", warn: bool = True) ->
     except InputError as exc:
         raise InputError(f"{_prefix(what)}cannot parse {text!r}: {exc}") from None
     if leap and warn:
-        from .errors import warn as _warn
+        from ..errors import warn as _warn
 
         _warn(f"{_prefix(what)}{text!r} has second 60 (a leap second), read as {jd_to_iso(jd)}: "
               "the model's UT has no leap seconds")

@@ -12,12 +12,12 @@ import xarray as xr
 
 from dataclasses import dataclass
 
-from .ephemeris import Ephemeris, LocalSky, compute_ephemeris, local_sky, warn_unvalidated_dates
-from .errors import InputError, warn
-from .moon import bright_limb_side
-from .pipeline import Atmosphere, as_pipeline
-from .scene import Scene, resolve_scene
-from .timescale import datetime64_to_jd, datetime_to_jd, jd_to_datetime64, jd_to_iso, parse_instant
+from ..astro.ephemeris import Ephemeris, LocalSky, compute_ephemeris, local_sky, warn_unvalidated_dates
+from ..errors import InputError, warn
+from ..astro.moon import bright_limb_side
+from . import Atmosphere, as_pipeline
+from ..config.scene import Scene, resolve_scene
+from ..astro.timescale import datetime64_to_jd, datetime_to_jd, jd_to_datetime64, jd_to_iso, parse_instant
 
 #: the variables of a point result, in output order (the `geoillum point --json` keys)
 POINT_KEYS = (
@@ -154,7 +154,7 @@ def illuminate_point(times, lat, lon, *, elevation_m=0.0, preset: str = "undeger
 def illuminate_jd(jd, lat, lon, *, elevation_m=0.0, preset: str = "undeger2009", options=None) -> xr.Dataset:
     """:func:`illuminate_point` at float64 Julian dates (UT) [d], without the date-range warning
     (a caller that computes in chunks warns once for all of them)."""
-    from .models import PRESETS
+    from ..config.options import PRESETS
 
     if preset not in PRESETS:
         raise InputError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")

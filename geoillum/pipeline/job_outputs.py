@@ -1,6 +1,6 @@
 """The run's side outputs, fed one timestep at a time: GIS exports, previews, progress.
 
-Split out of :mod:`geoillum.job`, which drives them; nothing here decides what to compute.
+Split out of :mod:`geoillum.pipeline.job`, which drives them; nothing here decides what to compute.
 """
 from __future__ import annotations
 
@@ -11,20 +11,20 @@ import numpy as np
 
 def read_back(path):
     """Channels of a finished timestep part (a resumed run feeds them to the summary/exports)."""
-    from .io.exr import open_stack
+    from ..io.exr import open_stack
 
     ds = open_stack(path)
     return {k: np.asarray(ds[k].values[0]) for k in ds.data_vars if "time" in ds[k].dims}
 
 
-from .io.exr import HALF_MAX, fit_pixel_types as pixel_types  # noqa: E402,F401  (the writers' own rule)
+from ..io.exr import HALF_MAX, fit_pixel_types as pixel_types  # noqa: E402,F401  (the writers' own rule)
 
 
 class GisExports:
     """NetCDF / Zarr appenders and GeoTIFFs, fed one timestep at a time."""
 
     def __init__(self, cfg, georef, terrain, attrs):
-        from .io import gis
+        from ..io import gis
 
         out = cfg.output
         self.items = []
@@ -59,8 +59,8 @@ class GisExports:
         for it in self.items:
             it.append(np.datetime64(name.rstrip("Z")), channels, coords)
         if self.geotiff_dir is not None:
-            from .io import gis
-            from .io.exr import file_token_for_part
+            from ..io import gis
+            from ..io.exr import file_token_for_part
 
             for layer, arr in channels.items():
                 p = self.geotiff_dir / f"{self.stem}_{layer}_{file_token_for_part(name)}.tif"
@@ -105,8 +105,8 @@ class Previews:
         self.contact = pv.contact_sheet
 
     def add(self, tp, channels):
-        from .coordinates import altaz_to_enu
-        from .io.preview import render_preview
+        from ..astro.coordinates import altaz_to_enu
+        from ..io.preview import render_preview
 
         if self.want is not None and tp.index not in self.want:
             return
@@ -124,7 +124,7 @@ class Previews:
         self.labels.append(tp.time_utc)
 
     def close(self):
-        from .io.preview import contact_sheet
+        from ..io.preview import contact_sheet
 
         out = [str(p) for p in self.pngs]
         if self.contact and len(self.pngs) > 1:
@@ -146,8 +146,8 @@ def check_preview_times(cfg, jd) -> None:
     the half step is the first or the last step.  Called where the times are resolved, before
     any terrain work.
     """
-    from .errors import ConfigError
-    from .timescale import jd_to_iso
+    from ..errors import ConfigError
+    from ..astro.timescale import jd_to_iso
 
     pv = cfg.output.previews
     if not pv.enabled or pv.times in (None, "all") or np.size(jd) == 0:
@@ -170,14 +170,14 @@ def check_preview_times(cfg, jd) -> None:
 
 
 def _preview_jd(text) -> float:
-    from .timescale import parse_instant
+    from ..astro.timescale import parse_instant
 
     return parse_instant(str(text), what="output.previews.times", warn=False)
 
 
 def nearest_steps(times, plan) -> set:
     """Timestep indices nearest to each requested preview time (a night's steps start at sunset)."""
-    from .timescale import parse_instant
+    from ..astro.timescale import parse_instant
 
     jd = np.array([t.jd for t in plan.timesteps])
     if jd.size == 0:
