@@ -100,7 +100,7 @@ def test_blocked_horizons_do_not_depend_on_the_window(crop_tif, monkeypatch):
     from geoillum.terrain import cell_geometry
 
     g = cell_geometry(dem)
-    dx, dy = job._row_dx(np.asarray(g["dx_m"].values), 64), float(np.mean(g["dy_m"].values))
+    dx, dy = job.row_dx_m(np.asarray(g["dx_m"].values), 64), float(np.mean(g["dy_m"].values))
     kw = dict(dx_rows_m=dx, dy_m=dy, n_sectors=8, max_distance_m=600.0)
     read = lambda w: z[w.slices]  # noqa: E731
     # one block covering the DEM: exactly the unblocked kernel

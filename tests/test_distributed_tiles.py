@@ -334,7 +334,7 @@ def test_tiles_true_uses_one_tile_per_horizon_block(tmp_path, crop_tif, monkeypa
                            times="[2026-06-21T12:00:00Z]"))
     js = job.start_job(cfg, job.Stages())
     assert js.tiles.side == tiling.horizon_block_cells(
-        tiling.horizon_halo_cells(20000.0, dx_rows_m=job._row_dx(js.geom["dx_m"].values, NY),
+        tiling.horizon_halo_cells(20000.0, dx_rows_m=job.row_dx_m(js.geom["dx_m"].values, NY),
                                   dy_m=float(np.mean(js.geom["dy_m"].values))))
     assert js.tiles.windows == [(0, NY, 0, NX)]  # 512 > the crop: one tile
 

@@ -50,7 +50,7 @@ PARENTS = {
 NIGHT = {"night_of": "2026-06-21", "step": "1h"}
 
 
-def _resolve(schema, node):
+def resolve_path(schema, node):
     while "$ref" in node:
         node = schema["$defs"][node["$ref"].split("/")[-1]]
     return node
@@ -58,14 +58,14 @@ def _resolve(schema, node):
 
 def leaves(schema, node=None, path=()):
     """(key path, leaf schema) of every leaf of the config model, through objects in oneOf/anyOf."""
-    node = _resolve(schema, schema if node is None else node)
-    objs = [_resolve(schema, v) for v in node.get("oneOf", []) + node.get("anyOf", [])]
+    node = resolve_path(schema, schema if node is None else node)
+    objs = [resolve_path(schema, v) for v in node.get("oneOf", []) + node.get("anyOf", [])]
     objs = [o for o in objs if "properties" in o] + ([node] if "properties" in node else [])
     if not objs:
         yield path, node
         return
-    scalar = [v for v in node.get("oneOf", []) + node.get("anyOf", []) if "properties" not in _resolve(schema, v)
-              and _resolve(schema, v).get("type") != "null"]
+    scalar = [v for v in node.get("oneOf", []) + node.get("anyOf", []) if "properties" not in resolve_path(schema, v)
+              and resolve_path(schema, v).get("type") != "null"]
     if path and scalar:
         yield path, node  # the scalar form (``previews: true``) is a leaf too
     seen = set()

@@ -196,13 +196,13 @@ def test_a_large_grid_evaluates_proj_on_the_coarse_lattice_only(monkeypatch):
     import pyproj
 
     seen = []
-    real = geometry._to_lonlat
+    real = geometry.to_lonlat
 
     def counting(crs, x, y):
         seen.append(np.size(x))
         return real(crs, x, y)
 
-    monkeypatch.setattr(geometry, "_to_lonlat", counting)
+    monkeypatch.setattr(geometry, "to_lonlat", counting)
     crs = pyproj.CRS.from_epsg(3031)
     x = 400_000.0 + 2000.0 * np.arange(300)
     y = 600_000.0 - 2000.0 * np.arange(280)

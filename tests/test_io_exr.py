@@ -321,7 +321,7 @@ def test_write_part_file_failure_mid_write(tmp_path, georef, monkeypatch):
     def boom(*a, **k):  # fails after OpenImageIO wrote the pixels, before the rename
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(exr, "_patch_doubles", boom)
+    monkeypatch.setattr(exr, "patch_doubles", boom)
     with pytest.raises(KeyboardInterrupt):
         write_part_file(final, "terrain", {"elevation": np.zeros((NY, NX))}, georef=georef)
     assert _listing(tmp_path) == ["t.exr"] and final.read_bytes() == before

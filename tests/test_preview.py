@@ -18,6 +18,7 @@ PIL_Image = pytest.importorskip("PIL.Image")
 import geoillum  # noqa: E402
 from geoillum.errors import InputError, OutputError  # noqa: E402
 from geoillum.io import preview as pr  # noqa: E402
+from geoillum.io import preview_stack as ps  # noqa: E402
 
 WINDOW = (640, 480)
 #: a picture is "not blank" above these
@@ -277,7 +278,7 @@ def _synthetic_stack(n_times=3, nx=40, ny=30):
 
 def test_preview_stack_from_dataset(tmp_path):
     ds = _synthetic_stack()
-    out = pr.preview_stack(ds, tmp_path / "prev",
+    out = ps.preview_stack(ds, tmp_path / "prev",
                            times=["2026-06-21T06:10Z", "2026-06-21T22:00:00+00:00"],
                            window_size=WINDOW)
     names = [p.name for p in out]
@@ -293,27 +294,27 @@ def test_preview_stack_from_dataset(tmp_path):
     w, h = WINDOW
     bars = [_rgb(p)[int(0.2 * h):int(0.85 * h), int(0.86 * w):] for p in out[:2]]
     assert np.abs(bars[0] - bars[1]).mean() < 0.2  # per-frame ranges differ by ~0.7
-    gif = pr.preview_stack(ds, tmp_path / "gif", window_size=(128, 96), gif=True)
+    gif = ps.preview_stack(ds, tmp_path / "gif", window_size=(128, 96), gif=True)
     assert [p.suffix for p in gif] == [".png"] * 3 + [".png", ".gif"]
     with pytest.raises(InputError, match=r"available times: 2026-06-21T06:00:00Z, "
                                          r"2026-06-21T12:00:00Z, 2026-06-21T22:00:00Z"):
-        pr.preview_stack(ds, tmp_path / "prev", times=["2026-06-25T00:00Z"], window_size=WINDOW)
+        ps.preview_stack(ds, tmp_path / "prev", times=["2026-06-25T00:00Z"], window_size=WINDOW)
     with pytest.raises(InputError, match="not an ISO 8601"):
-        pr.preview_stack(ds, tmp_path / "prev", times=["noon"], window_size=WINDOW)
+        ps.preview_stack(ds, tmp_path / "prev", times=["noon"], window_size=WINDOW)
     with pytest.raises(InputError, match="no 'nope.lux' variable"):
-        pr.preview_stack(ds, tmp_path / "prev", lux_var="nope.lux")
+        ps.preview_stack(ds, tmp_path / "prev", lux_var="nope.lux")
 
 
 def test_select_times_nearest():
     st = np.array(["2026-01-01T00:00", "2026-01-01T01:00", "2026-01-01T03:00"], "datetime64[ns]")
-    assert pr.select_times(st, None) == [0, 1, 2]
-    got = pr.select_times(st, ["2026-01-01T00:29Z", "2026-01-01T02:50", "2026-01-01T00:00"])
+    assert ps.select_times(st, None) == [0, 1, 2]
+    got = ps.select_times(st, ["2026-01-01T00:29Z", "2026-01-01T02:50", "2026-01-01T00:00"])
     assert got == [0, 2]
     # tolerance is half the smallest spacing (30 min)
     with pytest.raises(InputError, match="available times"):
-        pr.select_times(st, ["2026-01-01T03:31Z"])
+        ps.select_times(st, ["2026-01-01T03:31Z"])
     # an offset is converted to UTC
-    assert pr.select_times(st, ["2026-01-01T02:00+01:00"]) == [1]
+    assert ps.select_times(st, ["2026-01-01T02:00+01:00"]) == [1]
 
 
 def test_cli_preview(tmp_path, monkeypatch, capsys):

@@ -114,7 +114,7 @@ RAY_MARCH_LOW_SUN = [f"tests/test_shadows.py::test_sweep_matches_ray_march_real_
                      for alt in ("2.0", "5.0") for dem in ("N46E008.tif", "S33W071.tif")]
 
 #: job.py: only its header / resume / fingerprint / planning helpers (the rest is I/O wiring)
-JOB_FUNCTIONS = ["fingerprint", "_up_to_date", "_complete", "_part_attrs", "_layers", "durations_h",
+JOB_FUNCTIONS = ["fingerprint", "_up_to_date", "complete_channels", "part_attrs", "_layers", "durations_h",
                  "coarse_grid", "_arc_deg", "plan_run"]
 
 
@@ -748,8 +748,8 @@ SCOPE = """
 Scope: the physics modules (`timescale`, `sun`, `moon`, `coordinates`, `ephemeris`, `sources`,
 `moonmag`, `usno`, `nightsky`, `atmosphere`, `surface`, `pipeline/light`, `pipeline/stages`), `plan.py`, `engine.py`,
 `terrain/` (`geometry`, `normals`, `horizons`, `shadows`), `io/georef.py`, and of `job.py` only
-the header / resume / fingerprint / planning helpers (`fingerprint`, `_up_to_date`, `_complete`,
-`_part_attrs`, `_layers`, `durations_h`, `coarse_grid`, `_arc_deg`, `plan_run`).
+the header / resume / fingerprint / planning helpers (`fingerprint`, `_up_to_date`, `complete_channels`,
+`part_attrs`, `_layers`, `durations_h`, `coarse_grid`, `_arc_deg`, `plan_run`).
 
 Not mutated, and why:
 
@@ -760,7 +760,7 @@ Not mutated, and why:
   from compiled code (and each mutant would cost a recompile). Left as they are: all of
   `terrain/_sweep.py`, `_hull.py` and `_nearfield.py` (kernels only; also listed in
   `[tool.mutmut] do_not_mutate`), and the `@njit` kernels inside `normals.py` (`_normals_kernel`,
-  `_general`, `_fixup`, `_diff3`, `_combine`, `_atan2_reduced`, …) and `horizons.py`
+  `_general`, `_fixup`, `_diff3`, `combine_near_far`, `_atan2_reduced`, …) and `horizons.py`
   (`shadow_from_horizons_kernel`, `shadow_from_two_planes`, `darken_from_two_planes`,
   `compare_kernel`, `sky_view_kernel`). The Python code around them (argument checks, spacing and
   frames, the sector loop, buffers, output assembly) is mutated; bugs inside the kernels are left

@@ -50,7 +50,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     """Run ``geoillum preview``; returns the exit code (0)."""
-    from ..io.preview import preview_stack
+    from ..io.preview_stack import preview_stack
 
     paths = preview_stack(
         pathlib.Path(args.stack),

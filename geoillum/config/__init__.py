@@ -32,8 +32,8 @@ import numpy as np
 import pydantic
 
 from . import times as ct
-from .models import (OUTPUT_LAYERS, _LAYOUT_ALIASES, ConfigModel, DemSource, OutputModel, _expand_dem, _is_glob, _resolve, _side_path)
-from .yaml_io import _format_problems, _LineMap, parse_yaml
+from .models import (OUTPUT_LAYERS, LAYOUT_ALIASES, ConfigModel, DemSource, OutputModel, expand_dem, is_glob, resolve_path, side_path)
+from .yaml_io import format_problems, LineMap, parse_yaml
 from ..errors import ConfigError, InputError
 from .options import defaults_for
 from .scene import Scene, scene_from_model
@@ -121,7 +121,7 @@ class RunConfig:
         return "list" if isinstance(self.times, list) else "night" if "night_of" in self.times else "range"
 
     def _where(self, *path) -> str:
-        ln = _LineMap(self.lines).get(tuple(path))
+        ln = LineMap(self.lines).get(tuple(path))
         return f" (line {ln})" if ln is not None else ""
 
     def resolve_times(self, center_lat_deg: float | None = None, center_lon_deg: float | None = None) -> np.ndarray:
@@ -152,7 +152,7 @@ class RunConfig:
 def validate_mapping(data: Any, *, base: str | os.PathLike = ".", check_files: bool = True,
                      lines: Mapping | None = None, source: str = "<config>") -> RunConfig:
     """Validate an already-parsed config mapping (paths resolve against ``base``)."""
-    return _build(data, pathlib.Path(os.path.abspath(base)), check_files, _LineMap(lines or {}), [], source, None)
+    return _build(data, pathlib.Path(os.path.abspath(base)), check_files, LineMap(lines or {}), [], source, None)
 
 
 def load_config(path: str | os.PathLike, *, check_files: bool = True) -> RunConfig:
@@ -184,19 +184,19 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
         model = ConfigModel.model_validate(data, context=ctx)
     except pydantic.ValidationError as e:
         exc = e
-    problems = list(early) + _format_problems(exc, ctx["problems"], lines)
+    problems = list(early) + format_problems(exc, ctx["problems"], lines)
     if problems:
         problems.sort(key=lambda t: (t[0] is None, t[0] or 0))
         n = len(problems)
         raise ConfigError(f"{source}: {n} problem{'s' if n > 1 else ''} (nothing was run)",
                           problems=[msg for _, msg in problems])
     scene = scene_from_model(model.scene)
-    dem_paths, _ = _expand_dem(model.dem, base, False)
+    dem_paths, _ = expand_dem(model.dem, base, False)
     src = model.dem if isinstance(model.dem, DemSource) else None
     entries = src.path if src else model.dem
-    dem = dem_paths[0] if isinstance(entries, str) and not _is_glob(entries) else tuple(dem_paths)
+    dem = dem_paths[0] if isinstance(entries, str) and not is_glob(entries) else tuple(dem_paths)
     o = model.output
-    exr = _resolve(o.path, base)
+    exr = resolve_path(o.path, base)
     pv = o.previews
     previews = PreviewsConfig(enabled=pv) if isinstance(pv, bool) else PreviewsConfig(
         enabled=pv.enabled, times=pv.times if isinstance(pv.times, str) else
@@ -209,10 +209,10 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
     tiles = TilesConfig(enabled=tl) if isinstance(tl, bool) else TilesConfig(enabled=tl.enabled,
                                                                               side_cells=tl.side_cells)
     output = OutputConfig(
-        path=exr, layout=_LAYOUT_ALIASES.get(o.layout, o.layout), pixel_type=o.pixel_type,
+        path=exr, layout=LAYOUT_ALIASES.get(o.layout, o.layout), pixel_type=o.pixel_type,
         compression=o.compression, layers=_layers(o, scene),
-        netcdf=_side_path(o.netcdf, exr, ".nc", base), zarr=_side_path(o.zarr, exr, ".zarr", base),
-        geotiff=_side_path(o.geotiff, exr, "_geotiff", base), previews=previews, summary=summary,
+        netcdf=side_path(o.netcdf, exr, ".nc", base), zarr=side_path(o.zarr, exr, ".zarr", base),
+        geotiff=side_path(o.geotiff, exr, "_geotiff", base), previews=previews, summary=summary,
         overwrite=o.overwrite, tiles=tiles)
     times = model.times if isinstance(model.times, list) else model.times.model_dump(exclude_none=True)
     cfg = RunConfig(config_path=config_path, dem=dem, dem_crs=src.crs if src else None,

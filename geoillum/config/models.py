@@ -16,7 +16,7 @@ import pydantic
 from pydantic import ConfigDict, Field, StrictBool, field_validator
 
 from . import times as ct
-from .times import Instant, TimesSpec, _tagged
+from .times import Instant, TimesSpec, tagged_union
 from ..io.exr import COMPRESSIONS, LAYOUTS, PIXEL_TYPES
 from .scene import SceneModel, scene_from_model
 
@@ -38,7 +38,7 @@ OUTPUT_LAYERS: dict[str, tuple[str, ...]] = {
     "sky_view": ("terrain.sky_view",),
 }
 #: ``per_timestep`` is accepted as a spelling of the writer's ``per-timestep``
-_LAYOUT_ALIASES = {"per_timestep": "per-timestep"}
+LAYOUT_ALIASES = {"per_timestep": "per-timestep"}
 
 
 def _finite(**kw):
@@ -61,7 +61,7 @@ def _pick_str_list(v):
 
 
 NonEmptyPaths = Annotated[list[str], Field(min_length=1)]
-DemPaths = _tagged({"~str": str, "~list": NonEmptyPaths}, _pick_str_list,
+DemPaths = tagged_union({"~str": str, "~list": NonEmptyPaths}, _pick_str_list,
                    "must be a path, a glob or a list of paths",
                    description="DEM file, glob ('tiles/*.hgt'), list of tiles, or builtin:jacksboro")
 
@@ -97,7 +97,7 @@ class DemSource(pydantic.BaseModel):
         return v
 
 
-DemSpec = _tagged({"~str": str, "~list": NonEmptyPaths, "~map": DemSource}, _pick_str_list_map,
+DemSpec = tagged_union({"~str": str, "~list": NonEmptyPaths, "~map": DemSource}, _pick_str_list_map,
                   "must be a path, a glob, a list of paths or a mapping {path, crs, bbox}",
                   description="the terrain: a DEM path, glob, list of tiles, builtin:jacksboro, "
                               "or {path, crs, bbox}")
@@ -116,7 +116,7 @@ class PreviewsModel(pydantic.BaseModel):
 
     model_config = _FORBID
     enabled: StrictBool = True
-    times: _tagged({"~all": Literal["all"], "~list": Annotated[list[Instant], Field(min_length=1)]},
+    times: tagged_union({"~all": Literal["all"], "~list": Annotated[list[Instant], Field(min_length=1)]},
                    _pick_all_list, "must be 'all' or a list of ISO 8601 instants",
                    description="'all' or the instants to render (each matched to the nearest timestep)") = "all"
     vertical_exaggeration: _finite(gt=0) = 2.0
@@ -145,7 +145,7 @@ class TilesModel(pydantic.BaseModel):
                           "horizon block side (one tile per block, at least 512)")
 
 
-BoolOrPath = _tagged({"~bool": StrictBool, "~str": str},
+BoolOrPath = tagged_union({"~bool": StrictBool, "~str": str},
                      lambda v: "~bool" if isinstance(v, bool) else "~str" if isinstance(v, str) else None,
                      "must be true, false or a path")
 
@@ -156,7 +156,7 @@ class OutputModel(pydantic.BaseModel):
     model_config = _FORBID
     path: str = Field(description="the EXR stack (relative paths: against the config file's folder)",
                       examples=["outputs/alps.exr"])
-    layout: Literal[LAYOUTS + tuple(_LAYOUT_ALIASES)] = Field(
+    layout: Literal[LAYOUTS + tuple(LAYOUT_ALIASES)] = Field(
         "multipart", description="one multi-part EXR, or one EXR per timestep")
     pixel_type: Literal[PIXEL_TYPES] = Field("float", description="EXR pixel type (half tops out at 65504 lux)")
     compression: Literal[COMPRESSIONS] = "zip"
@@ -166,11 +166,11 @@ class OutputModel(pydantic.BaseModel):
     netcdf: BoolOrPath = Field(False, description="also write CF NetCDF (true: beside the EXR as .nc)")
     zarr: BoolOrPath = Field(False, description="also write Zarr (true: beside the EXR as .zarr)")
     geotiff: BoolOrPath = Field(False, description="also write GeoTIFFs into a folder (true: <stem>_geotiff/)")
-    previews: _tagged({"~bool": StrictBool, "~map": PreviewsModel}, _pick_bool_map,
+    previews: tagged_union({"~bool": StrictBool, "~map": PreviewsModel}, _pick_bool_map,
                       "must be true, false or a mapping {enabled, times, vertical_exaggeration, contact_sheet}") = False
-    summary: _tagged({"~bool": StrictBool, "~map": SummaryModel}, _pick_bool_map,
+    summary: tagged_union({"~bool": StrictBool, "~map": SummaryModel}, _pick_bool_map,
                      "must be true, false or a mapping {enabled, thresholds_lux}") = False
-    tiles: _tagged({"~bool": StrictBool, "~map": TilesModel}, _pick_bool_map,
+    tiles: tagged_union({"~bool": StrictBool, "~map": TilesModel}, _pick_bool_map,
                    "must be true, false or a mapping {enabled, side_cells}",
                    description="true: one multipart EXR per tile in <stem>_tiles/ plus manifest.json, "
                                "instead of one stack") = False
@@ -212,7 +212,7 @@ class ConfigModel(pydantic.BaseModel):
     def _dem_files(cls, v, info):
         ctx = info.context
         if ctx is not None:
-            _, problems = _expand_dem(v, ctx["base"], ctx["check_files"])
+            _, problems = expand_dem(v, ctx["base"], ctx["check_files"])
             ctx["problems"].extend(problems)
         return v
 
@@ -223,7 +223,7 @@ class ConfigModel(pydantic.BaseModel):
         alb = v.surface.albedo if v.surface is not None else None
         if ctx is None or not isinstance(alb, str):
             return v
-        path = _resolve(alb, ctx["base"])
+        path = resolve_path(alb, ctx["base"])
         if ctx["check_files"] and not path.is_file():
             ctx["problems"].append((("scene", "surface", "albedo"),
                                     f"no such albedo raster {str(path)!r}; give a number in (0, 1] or an existing raster"))
@@ -246,16 +246,16 @@ class ConfigModel(pydantic.BaseModel):
 
 
 # ============================================================================ helpers
-def _resolve(text: str, base: pathlib.Path) -> pathlib.Path:
+def resolve_path(text: str, base: pathlib.Path) -> pathlib.Path:
     p = pathlib.Path(os.path.expanduser(str(text)))
     return pathlib.Path(os.path.abspath(p if p.is_absolute() else base / p))
 
 
-def _is_glob(s: str) -> bool:
+def is_glob(s: str) -> bool:
     return any(ch in s for ch in "*?[")
 
 
-def _expand_dem(v, base: pathlib.Path, check: bool) -> tuple[list[str], list[tuple[tuple, str]]]:
+def expand_dem(v, base: pathlib.Path, check: bool) -> tuple[list[str], list[tuple[tuple, str]]]:
     """DEM entries → absolute paths (globs expanded and sorted, builtins kept) + problems."""
     if isinstance(v, DemSource):
         entries, loc = v.path, ("dem", "path")
@@ -273,8 +273,8 @@ def _expand_dem(v, base: pathlib.Path, check: bool) -> tuple[list[str], list[tup
                 problems.append((where, f"unknown built-in DEM {item!r}; available: {', '.join(BUILTIN)}"))
             out.append(item)
             continue
-        path = _resolve(item, base)
-        if _is_glob(item):
+        path = resolve_path(item, base)
+        if is_glob(item):
             found = sorted(_glob.glob(str(path)))
             if not found and check:
                 problems.append((where, f"the glob {str(path)!r} matches no file; check the folder and pattern"))
@@ -300,16 +300,16 @@ def _unwritable(folder: pathlib.Path) -> str | None:
     return None
 
 
-def _side_path(v, exr: pathlib.Path, suffix: str, base: pathlib.Path) -> pathlib.Path | None:
+def side_path(v, exr: pathlib.Path, suffix: str, base: pathlib.Path) -> pathlib.Path | None:
     if v is False:
         return None
     if v is True:
         return exr.with_name(exr.stem + suffix)
-    return _resolve(v, base)
+    return resolve_path(v, base)
 
 
 def _path_problems(path: str, base: pathlib.Path) -> list[tuple[tuple, str]]:
-    exr = _resolve(path, base)
+    exr = resolve_path(path, base)
     if exr.is_dir():
         return [(("output", "path"), f"{str(exr)!r} is a folder; give an .exr file path")]
     why = _unwritable(exr.parent)
@@ -318,9 +318,9 @@ def _path_problems(path: str, base: pathlib.Path) -> list[tuple[tuple, str]]:
 
 def _output_problems(v: OutputModel, base: pathlib.Path, scene_model, check: bool) -> list[tuple[tuple, str]]:
     problems = _path_problems(v.path, base) if check else []
-    exr = _resolve(v.path, base)
+    exr = resolve_path(v.path, base)
     for key, suffix in (("netcdf", ".nc"), ("zarr", ".zarr"), ("geotiff", "_geotiff")):
-        side = _side_path(getattr(v, key), exr, suffix, base)
+        side = side_path(getattr(v, key), exr, suffix, base)
         if check and side is not None and isinstance(getattr(v, key), str):
             why = _unwritable(side if key == "geotiff" else side.parent)
             if why:
@@ -343,7 +343,7 @@ def _tiles_problems(v: OutputModel) -> list[tuple[tuple, str]]:
     if not on:
         return []
     problems = []
-    if _LAYOUT_ALIASES.get(v.layout, v.layout) != "multipart":
+    if LAYOUT_ALIASES.get(v.layout, v.layout) != "multipart":
         problems.append((("output", "layout"), f"{v.layout!r} is not available with output.tiles (each tile is "
                                                "one multipart EXR); use multipart or turn output.tiles off"))
     whole = [k for k in ("netcdf", "zarr", "geotiff") if getattr(v, k) is not False]
@@ -355,3 +355,15 @@ def _tiles_problems(v: OutputModel) -> list[tuple[tuple, str]]:
                                         "process): remove it or turn output.tiles off; to export tiles, mosaic "
                                         "them afterwards with geoillum.io.tiles.open_mosaic"))
     return problems
+
+
+def rebuild_scene_model() -> None:
+    """Regenerate the scene model (:data:`geoillum.config.scene.SceneModel`) and this config's
+    ``scene`` field after options were added to or removed from the registry
+    (:func:`geoillum.pipeline.register_stage`)."""
+    from . import scene as scene_module
+
+    scene_module.SceneModel = scene_module.build_scene_model()
+    ConfigModel.model_fields["scene"].annotation = scene_module.SceneModel
+    ConfigModel.model_fields["scene"].default_factory = scene_module.SceneModel
+    ConfigModel.model_rebuild(force=True)

@@ -35,7 +35,7 @@ def _field_type(opt):
     raise AssertionError(opt.kind)
 
 
-def _build_models():
+def build_scene_model():
     groups: dict[str, dict] = {}
     top: dict[str, Any] = {}
     for key, opt in OPTIONS.items():
@@ -53,19 +53,7 @@ def _build_models():
 
 
 #: pydantic model of a scene mapping (YAML ``scene:`` section, or CLI ``--option`` pairs)
-SceneModel = _build_models()
-
-
-def rebuild_scene_model() -> None:
-    """Regenerate :data:`SceneModel` (and the run config's ``scene`` field) after options were
-    added to or removed from the registry (:func:`geoillum.pipeline.register_stage`)."""
-    global SceneModel
-    SceneModel = _build_models()
-    from . import models as config_models
-
-    config_models.ConfigModel.model_fields["scene"].annotation = SceneModel
-    config_models.ConfigModel.model_fields["scene"].default_factory = SceneModel
-    config_models.ConfigModel.model_rebuild(force=True)
+SceneModel = build_scene_model()
 
 
 @dataclass(frozen=True)

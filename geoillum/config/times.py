@@ -51,7 +51,7 @@ def config_problem(message: str, sub: tuple = ()) -> PydanticCustomError:
     return PydanticCustomError(PROBLEM_TYPE, "{msg}", {"msg": message, "sub": tuple(str(s) for s in sub)})
 
 
-def _tagged(choices: dict[str, Any], pick, message: str, **field):
+def tagged_union(choices: dict[str, Any], pick, message: str, **field):
     """A union whose branch is chosen by ``pick(value)`` (so errors name only that branch)."""
     members = tuple(Annotated[t, Tag(tag)] for tag, t in choices.items())
     return Annotated[Union[members], Discriminator(pick, custom_error_type=PROBLEM_TYPE,
@@ -219,7 +219,7 @@ def _pick_times(v):
     return None
 
 
-TimesSpec = _tagged({"~list": TimesList, "~range": TimesRange, "~night": TimesNight}, _pick_times,
+TimesSpec = tagged_union({"~list": TimesList, "~range": TimesRange, "~night": TimesNight}, _pick_times,
                     "must be a list of ISO 8601 instants, a range {start, end, step, timezone} "
                     "or a night {night_of, step, timezone}",
                     description="when: a list of instants, a range or the night of a date")

@@ -1,8 +1,8 @@
 """Config YAML: parsing with line numbers, duplicate keys, and problems formatted with their line.
 
 :func:`parse_yaml` reads YAML text into ``(data, line map, duplicate-key problems)``; the
-:class:`_LineMap` maps a dotted key path to its YAML line (the nearest enclosing key for a
-missing one); :func:`_format_problems` turns pydantic errors and file problems into
+:class:`LineMap` maps a dotted key path to its YAML line (the nearest enclosing key for a
+missing one); :func:`format_problems` turns pydantic errors and file problems into
 ``dotted.key (line N): message`` lines for :class:`~geoillum.errors.ConfigError`.
 """
 from __future__ import annotations
@@ -37,7 +37,7 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:\
                               list("-+0123456789."))
 
 
-class _LineMap(dict):
+class LineMap(dict):
     """``{(key, path): line}``; ``get`` falls back to the nearest enclosing key (missing keys)."""
 
     def get(self, key, default=None):
@@ -70,12 +70,12 @@ def _walk(node, path: tuple, lines: dict, problems: list, depth: int = 0) -> Non
             _walk(item, p, lines, problems, depth + 1)
 
 
-def parse_yaml(text: str, *, source: str = "<config>") -> tuple[Any, _LineMap, list[tuple[int, str]]]:
+def parse_yaml(text: str, *, source: str = "<config>") -> tuple[Any, LineMap, list[tuple[int, str]]]:
     """YAML text → (data, line map, duplicate-key problems).  Raises :class:`ConfigError` on bad YAML."""
     loader = _Loader(text)
     try:
         node = loader.get_single_node()
-        lines, problems = _LineMap(), []
+        lines, problems = LineMap(), []
         if node is not None:
             _walk(node, (), lines, problems)
         data = loader.construct_document(node) if node is not None else None
@@ -112,8 +112,8 @@ def _clean_loc(err) -> tuple[str, ...]:
     return tuple(loc)
 
 
-def _format_problems(exc: pydantic.ValidationError | None, extra: list[tuple[tuple, str]],
-                     lines: _LineMap) -> list[tuple[int | None, str]]:
+def format_problems(exc: pydantic.ValidationError | None, extra: list[tuple[tuple, str]],
+                     lines: LineMap) -> list[tuple[int | None, str]]:
     out, seen = [], set()
     for err in exc.errors() if exc is not None else ():
         loc = _clean_loc(err)

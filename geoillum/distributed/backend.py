@@ -11,7 +11,7 @@ import numpy as np
 from ..pipeline import tiling
 from ..pipeline import as_pipeline
 from ..errors import GeoillumError, InputError
-from ..pipeline.job import _row_dx, horizon_block
+from ..pipeline.job import row_dx_m, horizon_block
 from . import tasks
 
 #: timesteps per light task
@@ -50,7 +50,7 @@ def stage_inputs(cfg, dem, geom, stages, *, k_norm, cache, chunk, kill_once=None
     pipeline = as_pipeline(scene)
     refuse_unsupported(scene)
     ny, nx = dem.shape
-    dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
+    dx_rows = row_dx_m(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
     dy_mean = float(np.mean(np.asarray(geom["dy_m"].values, dtype=np.float64)))
     block = horizon_block(scene, geom, ny)
     chunk = int(chunk or block)

@@ -236,7 +236,7 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
     """
     from ..pipeline.engine import Stages
     from ..io.part_names import part_name_for_time
-    from ..pipeline.job import _complete, _part_attrs
+    from ..pipeline.job import complete_channels, part_attrs
     from ..astro.timescale import jd_to_iso
 
     stack = tiles.stack(ch.core.r0, ch.core.r1, ch.core.c0, ch.core.c1)
@@ -248,9 +248,9 @@ def light_tile_task(spec: Spec, plan, eph, ch: tiling.Chunk, indices, terrain_re
     stages = Stages()
     skipped_by = {}
     for i, tp, terrain, channels, skipped in _lit(spec, plan, eph, ch, todo, terrain_result, stages):
-        channels = _complete(channels, plan, tp, terrain.shape, list(tiles.layers))
+        channels = complete_channels(channels, plan, tp, terrain.shape, list(tiles.layers))
         with stages("write.tile"):
-            stack.write("timestep", names[i], channels, _part_attrs(tp, list(tp.skipped) + list(skipped)))
+            stack.write("timestep", names[i], channels, part_attrs(tp, list(tp.skipped) + list(skipped)))
         skipped_by[i] = list(skipped)
     return str(stack.cache), False, dict(stages.seconds), {"computed": todo, "skipped": skipped_by}
 

@@ -49,7 +49,7 @@ def remove_temps(folder) -> list[pathlib.Path]:
     found = [p for p in folder.rglob(".*") if _TEMP_RE.match(p.name)]
     found = [p for p in found if not any(q in p.parents for q in found)]  # a temp folder's content goes with it
     for p in found:
-        _remove(p)
+        remove_path(p)
     return found
 
 
@@ -70,7 +70,7 @@ def check_writable_folder(folder: pathlib.Path) -> None:
         )
 
 
-def _remove(path: pathlib.Path) -> None:
+def remove_path(path: pathlib.Path) -> None:
     if path.is_dir() and not path.is_symlink():
         shutil.rmtree(path, ignore_errors=True)
     else:
@@ -78,7 +78,7 @@ def _remove(path: pathlib.Path) -> None:
             path.unlink()
 
 
-def _replace(tmp: pathlib.Path, final: pathlib.Path) -> None:
+def replace_path(tmp: pathlib.Path, final: pathlib.Path) -> None:
     """Move ``tmp`` onto ``final``; a folder (Zarr store) replaces an old folder too."""
     if tmp.is_dir() and final.exists():
         # rename(2) cannot replace a non-empty folder: move the old one aside first.
@@ -90,7 +90,7 @@ def _replace(tmp: pathlib.Path, final: pathlib.Path) -> None:
         except BaseException:
             os.replace(old, final)
             raise
-        _remove(old)
+        remove_path(old)
     else:
         os.replace(tmp, final)
 
@@ -121,9 +121,9 @@ def atomic_path(final_path: str | os.PathLike) -> Iterator[pathlib.Path]:
         if not tmp.exists():
             raise OutputError(f"writer produced no output for {str(final)!r} (temp {str(tmp)!r} missing)")
         try:
-            _replace(tmp, final)
+            replace_path(tmp, final)
         except OSError as exc:
             raise OutputError(f"cannot move {str(tmp)!r} into place as {str(final)!r}: {exc}") from exc
     except BaseException:
-        _remove(tmp)
+        remove_path(tmp)
         raise

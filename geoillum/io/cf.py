@@ -80,12 +80,12 @@ def xy_coord_attrs(georef: Georef) -> tuple[dict, dict]:
     return x_attrs, y_attrs
 
 
-def _seconds(time) -> float:
+def seconds_since_epoch(time) -> float:
     t = np.datetime64(str(time).rstrip("Z") if isinstance(time, str) else time, "ns")
     return float((t - _EPOCH).astype("int64")) / 1e9
 
 
-def _var_attrs(name: str, extra: Mapping | None = None) -> dict:
+def variable_attrs(name: str, extra: Mapping | None = None) -> dict:
     attrs = {k: v for k, v in (extra or {}).items() if k not in ("grid_mapping", "units")}
     u = units_for(name)
     if extra and "units" in extra:
@@ -96,14 +96,14 @@ def _var_attrs(name: str, extra: Mapping | None = None) -> dict:
     return attrs
 
 
-def _check_layer(name, arr, georef):
+def check_layer(name, arr, georef):
     if np.shape(arr) != (georef.height, georef.width):
         raise InputError(
             f"layer {name!r} has shape {np.shape(arr)!r}, expected (ny, nx) = {(georef.height, georef.width)!r}"
         )
 
 
-def _split(ds):
+def split_layer(ds):
     if "time" not in ds.dims:
         raise InputError("dataset needs a 'time' dimension (as returned by geoillum.open_stack)")
     timed = [n for n in ds.data_vars if ds[n].dims == ("time", "y", "x")]
@@ -115,13 +115,13 @@ def _split(ds):
     return timed, static, tcoords
 
 
-def _target(path, var_attrs: Mapping[str, Mapping] | None):
+def target_path(path, var_attrs: Mapping[str, Mapping] | None):
     """(final path, per-variable attrs) of an appender; the output folder must be writable."""
     path = pathlib.Path(path)
     check_writable_folder(path.parent if str(path.parent) else pathlib.Path("."))
     return path, dict(var_attrs or {})
 
 
-def _attr_value(v):
+def attr_value(v):
     """A global attribute as NetCDF/Zarr store it: dicts, lists and tuples as their str()."""
     return v if not isinstance(v, (dict, list, tuple)) else str(v)

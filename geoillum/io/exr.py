@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import InputError, OutputError
 from .atomic import atomic_path, check_writable_folder
-from .exr_header import (_Attr, _patch_doubles, _read_header_attrs, _set_attributes, assemble_raw, incomplete, read_exr_headers)
+from .exr_header import (HeaderAttr, patch_doubles, read_header_attrs, set_attributes, assemble_raw, incomplete, read_exr_headers)
 from .georef import Georef
 from .space import write_error
 from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time, time_from_part_name)
@@ -116,7 +116,7 @@ def _make_spec(name, channels, georef, attributes, pixel_type, compression):
     spec.attribute("oiio:subimagename", name)
     spec.attribute("DateTime", NO_WRITE_TIME)
     attrs = {**(attributes or {}), **_georef_attributes(georef), PART_ATTR: name}
-    patches = _set_attributes(spec, attrs)
+    patches = set_attributes(spec, attrs)
     return spec, names, patches
 
 
@@ -227,11 +227,11 @@ def write_part_file(
             out.close()
             raise
         _finish_exr(out, tmp, final, pixels.nbytes)
-        _patch_doubles(tmp, [patches])
+        patch_doubles(tmp, [patches])
     return final
 
 
-def _attrs_for_rewrite(header: Mapping[str, _Attr]) -> dict[str, object]:
+def _attrs_for_rewrite(header: Mapping[str, HeaderAttr]) -> dict[str, object]:
     """The caller-visible attributes of a part header (what assembly must carry over)."""
     skip = {
         "channels", "compression", "dataWindow", "displayWindow", "lineOrder", "pixelAspectRatio",
@@ -270,8 +270,8 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
     if not part_files:
         raise InputError("assemble_multipart needs at least one part file")
     if compression is None:
-        heads = [_read_header_attrs(pf)[0] for pf in part_files]
-        names = [h[PART_ATTR].value if PART_ATTR in h else h.get("name", _Attr("", pf.stem, 0, 0)).value
+        heads = [read_header_attrs(pf)[0] for pf in part_files]
+        names = [h[PART_ATTR].value if PART_ATTR in h else h.get("name", HeaderAttr("", pf.stem, 0, 0)).value
                  for h, pf in zip(heads, part_files)]
         if len(set(names)) != len(names):
             raise InputError(f"part names must be unique in a multi-part EXR, got {names!r}")
@@ -287,7 +287,7 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
             pass
     specs, patches = [], []
     for pf in part_files:
-        (header, *_rest) = _read_header_attrs(pf)
+        (header, *_rest) = read_header_attrs(pf)
         inp = oiio.ImageInput.open(str(pf))
         if inp is None:
             raise InputError(f"cannot read EXR part file {str(pf)!r}: {oiio.geterror()}")
@@ -302,10 +302,10 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
         comp = compression or _COMPRESSION_CODES.get(header["compression"].value, "zip")
         _check_choice("compression", comp, COMPRESSIONS)
         spec.attribute("compression", comp)
-        name = header[PART_ATTR].value if PART_ATTR in header else header.get("name", _Attr("", pf.stem, 0, 0)).value
+        name = header[PART_ATTR].value if PART_ATTR in header else header.get("name", HeaderAttr("", pf.stem, 0, 0)).value
         spec.attribute("oiio:subimagename", name)
         spec.attribute("DateTime", NO_WRITE_TIME)
-        patches.append(_set_attributes(spec, _attrs_for_rewrite(header)))
+        patches.append(set_attributes(spec, _attrs_for_rewrite(header)))
         specs.append(spec)
     names = [s.getattribute("oiio:subimagename") for s in specs]
     if len(set(names)) != len(names):
@@ -335,14 +335,14 @@ def assemble_multipart(path, part_files: Sequence, *, compression: str | None = 
             out.close()
             raise
         _finish_exr(out, tmp, final, needed)
-        _patch_doubles(tmp, patches)
+        patch_doubles(tmp, patches)
     return final
 
 
 def _not_this_part(path, name: str, fingerprint) -> str | None:
     """Why the finished part file ``path`` cannot be reused as part ``name`` of this run, or None."""
     try:
-        (header, *rest) = _read_header_attrs(path)
+        (header, *rest) = read_header_attrs(path)
         why = incomplete(path)
     except InputError as exc:
         return f"not a readable EXR part ({exc})"

@@ -3,9 +3,9 @@
 :func:`read_exr_headers` parses every part header of an EXR file and decodes its
 attributes (``m33d`` as a 3x3 float64 array, ``double`` as float, ``chlist`` as
 ``[(name, pixel type)]``).  The write side of the *m33d route* (see :mod:`geoillum.io.exr`)
-lives here too: :func:`_set_attributes` puts attributes on an OpenImageIO spec, writing each
+lives here too: :func:`set_attributes` puts attributes on an OpenImageIO spec, writing each
 double-precision one as a placeholder string of the same encoded size, and
-:func:`_patch_doubles` overwrites those placeholders in place with the double attributes.
+:func:`patch_doubles` overwrites those placeholders in place with the double attributes.
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ _PLACEHOLDER = b"geoillum-double-placeholder-"
 
 
 @dataclasses.dataclass
-class _Attr:
+class HeaderAttr:
     type: str
     value: object
     type_offset: int  # file offset of the type name
@@ -74,12 +74,12 @@ def _decode(typ: str, raw: bytes):
     return bytes(raw)
 
 
-def _parse_headers(buf, path) -> tuple[list[dict[str, _Attr]], int]:
+def _parse_headers(buf, path) -> tuple[list[dict[str, HeaderAttr]], int]:
     """Parse every part header of an EXR in ``buf``; return (headers, flags)."""
     return _parse_headers_end(buf, path)[:2]
 
 
-def _parse_headers_end(buf, path) -> tuple[list[dict[str, _Attr]], int, int]:
+def _parse_headers_end(buf, path) -> tuple[list[dict[str, HeaderAttr]], int, int]:
     """(headers, flags, offset of the first offset table) of the EXR in ``buf``."""
     if len(buf) < 8 or bytes(buf[:4]) != _MAGIC:
         raise InputError(f"{str(path)!r} is not an OpenEXR file (bad magic number): re-run the step that wrote it")
@@ -93,7 +93,7 @@ def _parse_headers_end(buf, path) -> tuple[list[dict[str, _Attr]], int, int]:
         return bytes(buf[p:end]).decode("latin-1"), end + 1
 
     while True:
-        header: dict[str, _Attr] = {}
+        header: dict[str, HeaderAttr] = {}
         while True:
             name, pos = cstr(pos)
             if not name:
@@ -106,7 +106,7 @@ def _parse_headers_end(buf, path) -> tuple[list[dict[str, _Attr]], int, int]:
             pos += 4
             if size < 0 or pos + size > len(buf):
                 raise InputError(f"{str(path)!r} is a truncated or corrupt OpenEXR file (attribute {name!r})")
-            header[name] = _Attr(typ, _decode(typ, bytes(buf[pos : pos + size])), type_offset, size)
+            header[name] = HeaderAttr(typ, _decode(typ, bytes(buf[pos : pos + size])), type_offset, size)
             pos += size
         headers.append(header)
         if not flags & _MULTIPART_FLAG:
@@ -190,7 +190,7 @@ def incomplete(path) -> str | None:
         fh.close()
 
 
-def _read_header_attrs(path) -> list[dict[str, _Attr]]:
+def read_header_attrs(path) -> list[dict[str, HeaderAttr]]:
     fh, mm = _map_file(path)
     try:
         return _parse_headers(mm, path)[0]
@@ -212,7 +212,7 @@ def _placeholder_len(typ: str) -> int:
     return len(typ) + 1 + _DOUBLE_TYPES[typ] - len("string") - 1
 
 
-def _set_attributes(spec, attributes: Mapping[str, object]) -> dict[str, tuple[str, bytes]]:
+def set_attributes(spec, attributes: Mapping[str, object]) -> dict[str, tuple[str, bytes]]:
     """Put ``attributes`` on an OIIO spec; return the double attributes left to patch."""
     import OpenImageIO as oiio
 
@@ -251,7 +251,7 @@ def _set_attributes(spec, attributes: Mapping[str, object]) -> dict[str, tuple[s
     return patches
 
 
-def _patch_doubles(path, patches: Sequence[Mapping[str, tuple[str, bytes]]]) -> None:
+def patch_doubles(path, patches: Sequence[Mapping[str, tuple[str, bytes]]]) -> None:
     """Overwrite, in place, each placeholder string with its double attribute."""
     with open(path, "r+b") as fh:
         mm = mmap.mmap(fh.fileno(), 0)

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import InputError
 from .atomic import atomic_path, check_writable_folder
 from .space import write_error
-from .cf import _check_layer, _split, units_for
+from .cf import check_layer, split_layer, units_for
 from .georef import Georef
 from .part_names import file_token_for_part, part_name_for_time
 
@@ -25,7 +25,7 @@ def write_geotiff(path, array: np.ndarray, *, georef: Georef, tags: Mapping[str,
     from rasterio.crs import CRS
     from rasterio.transform import Affine
 
-    _check_layer(pathlib.Path(path).name, array, georef)
+    check_layer(pathlib.Path(path).name, array, georef)
     profile = {
         "driver": "GTiff", "width": georef.width, "height": georef.height, "count": 1,
         "dtype": "float32", "crs": CRS.from_wkt(georef.crs_wkt), "transform": Affine(*georef.affine),
@@ -82,7 +82,7 @@ def write_geotiffs(ds, folder, stem: str, *, layers: Iterable[str] | None = None
     georef = Georef.from_dataset(ds)
     folder = pathlib.Path(folder)
     check_writable_folder(folder)
-    timed, static, _ = _split(ds)
+    timed, static, _ = split_layer(ds)
     wanted = list(layers) if layers is not None else timed + static
     unknown = [n for n in wanted if n not in ds.data_vars]
     if unknown:

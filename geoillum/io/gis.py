@@ -28,9 +28,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import GeoillumError, InputError
-from .atomic import temp_name, _remove, _replace
+from .atomic import temp_name, remove_path, replace_path
 from .space import write_error
-from .cf import (TIME_CALENDAR, TIME_UNITS, _attr_value, _check_layer, _seconds, _split, _target, _var_attrs, grid_mapping_attrs, units_for, xy_coord_attrs)
+from .cf import (TIME_CALENDAR, TIME_UNITS, attr_value, check_layer, seconds_since_epoch, split_layer, target_path, variable_attrs, grid_mapping_attrs, units_for, xy_coord_attrs)
 from .geotiff import write_geotiff, write_geotiffs
 from .georef import Georef
 
@@ -103,7 +103,7 @@ class NetCDFAppender(_Atomic):
                  complevel: int = 4):
         import netCDF4
 
-        self.path, self.var_attrs = _target(path, var_attrs)
+        self.path, self.var_attrs = target_path(path, var_attrs)
         self.georef = georef
         self.complevel = int(complevel)
         self.tmp = temp_name(self.path)
@@ -114,7 +114,7 @@ class NetCDFAppender(_Atomic):
             nc = self.nc
             nc.setncattr("Conventions", "CF-1.8")
             for k, v in (attrs or {}).items():
-                nc.setncattr(str(k), _attr_value(v))
+                nc.setncattr(str(k), attr_value(v))
             nc.createDimension("time", None)
             nc.createDimension("y", georef.height)
             nc.createDimension("x", georef.width)
@@ -131,7 +131,7 @@ class NetCDFAppender(_Atomic):
             sr = nc.createVariable("spatial_ref", "i4", ())
             sr.setncatts(grid_mapping_attrs(georef))
             for name, arr in (static or {}).items():
-                _check_layer(name, arr, georef)
+                check_layer(name, arr, georef)
                 v = self._create(name, ("y", "x"))
                 v[:, :] = np.asarray(arr, dtype=np.float32)
         except BaseException as exc:
@@ -144,7 +144,7 @@ class NetCDFAppender(_Atomic):
         if dims[0] == "time":
             kw["chunksizes"] = (1, self.georef.height, self.georef.width)
         v = self.nc.createVariable(name, "f4", dims, **kw)
-        v.setncatts(_var_attrs(name, self.var_attrs.get(name)))
+        v.setncatts(variable_attrs(name, self.var_attrs.get(name)))
         return v
 
     def append(self, time, layers: Mapping[str, np.ndarray], coords: Mapping[str, float] | None = None) -> None:
@@ -168,9 +168,9 @@ class NetCDFAppender(_Atomic):
                         nc[name].coordinates = coord_list
             if set(layers) != set(self._layers):
                 raise InputError(f"timestep {k} has layers {sorted(layers)!r}, the first had {sorted(self._layers)!r}")
-            nc["time"][k] = _seconds(time)
+            nc["time"][k] = seconds_since_epoch(time)
             for name, arr in layers.items():
-                _check_layer(name, arr, self.georef)
+                check_layer(name, arr, self.georef)
                 nc[name][k, :, :] = np.asarray(arr, dtype=np.float32)
             for name in self._coords:
                 nc[name][k] = float((coords or {}).get(name, np.nan))
@@ -190,13 +190,13 @@ class NetCDFAppender(_Atomic):
         # removing it frees the space now, not when the process exits
         with contextlib.suppress(OSError):
             os.truncate(self.tmp, 0)
-        _remove(self.tmp)
+        remove_path(self.tmp)
 
     def close(self) -> pathlib.Path:
         """Close and rename into place; returns the final path."""
         try:
             self.nc.close()  # HDF5 flushes here: a full disk fails here too
-            _replace(self.tmp, self.path)
+            replace_path(self.tmp, self.path)
         except BaseException as exc:
             err = _failed(self.path, "NetCDF", exc)
             self._abort()
@@ -216,12 +216,12 @@ class ZarrAppender(_Atomic):
     def __init__(self, path, *, georef: Georef, static: Mapping[str, np.ndarray] | None = None,
                  attrs: Mapping[str, object] | None = None, var_attrs: Mapping[str, Mapping] | None = None,
                  zarr_format: int = 2):
-        self.path, self.var_attrs = _target(path, var_attrs)
+        self.path, self.var_attrs = target_path(path, var_attrs)
         self.georef = georef
-        self.attrs = {"Conventions": "CF-1.8", **{k: _attr_value(v) for k, v in (attrs or {}).items()}}
+        self.attrs = {"Conventions": "CF-1.8", **{k: attr_value(v) for k, v in (attrs or {}).items()}}
         self.static = dict(static or {})
         for name, arr in self.static.items():
-            _check_layer(name, arr, georef)
+            check_layer(name, arr, georef)
         self.zarr_format = zarr_format
         self.tmp = temp_name(self.path)
         self._n = 0
@@ -232,13 +232,13 @@ class ZarrAppender(_Atomic):
 
         g = self.georef
         x_attrs, y_attrs = xy_coord_attrs(g)
-        data = {n: (("time", "y", "x"), np.asarray(a, dtype=np.float32)[None], _var_attrs(n, self.var_attrs.get(n)))
+        data = {n: (("time", "y", "x"), np.asarray(a, dtype=np.float32)[None], variable_attrs(n, self.var_attrs.get(n)))
                 for n, a in layers.items()}
         cds = {"time": ("time", np.array([np.datetime64(str(time).rstrip("Z") if isinstance(time, str) else time, "ns")])),
                **{n: ("time", np.array([float(v)]), ({"units": units_for(n)} if units_for(n) else {}))
                   for n, v in (coords or {}).items()}}
         if first:
-            data.update({n: (("y", "x"), np.asarray(a, dtype=np.float32), _var_attrs(n, self.var_attrs.get(n)))
+            data.update({n: (("y", "x"), np.asarray(a, dtype=np.float32), variable_attrs(n, self.var_attrs.get(n)))
                          for n, a in self.static.items()})
             cds.update({"x": ("x", g.x_coords(), x_attrs), "y": ("y", g.y_coords(), y_attrs),
                         "spatial_ref": ((), np.int32(0), grid_mapping_attrs(g))})
@@ -254,7 +254,7 @@ class ZarrAppender(_Atomic):
         """Append one timestep: ``layers`` (ny, nx) and per-time scalars ``coords``."""
         try:
             for name, arr in layers.items():
-                _check_layer(name, arr, self.georef)
+                check_layer(name, arr, self.georef)
             first = self._n == 0
             if first:
                 self._layers = set(layers)
@@ -270,7 +270,7 @@ class ZarrAppender(_Atomic):
             self._n += 1
         except BaseException as exc:
             err = _failed(self.path, "Zarr store", exc, 4 * self.georef.height * self.georef.width * len(layers))
-            _remove(self.tmp)
+            remove_path(self.tmp)
             _reraise(err, exc)
 
     def close(self) -> pathlib.Path:
@@ -278,15 +278,15 @@ class ZarrAppender(_Atomic):
         if self._n == 0:
             raise InputError(f"Zarr store {str(self.path)!r} has no timesteps: call append() at least once")
         try:
-            _replace(self.tmp, self.path)
+            replace_path(self.tmp, self.path)
         except BaseException as exc:
             err = _failed(self.path, "Zarr store", exc)
-            _remove(self.tmp)
+            remove_path(self.tmp)
             _reraise(err, exc)
         return self.path
 
     def abort(self):
-        _remove(self.tmp)
+        remove_path(self.tmp)
 
 
 
@@ -308,7 +308,7 @@ def _stream(appender, ds, timed, tcoords):
 def write_netcdf(ds, path, *, complevel: int = 4) -> pathlib.Path:
     """Export a stack Dataset to CF NetCDF-4, one timestep at a time (atomic)."""
     georef = Georef.from_dataset(ds)
-    timed, static, tcoords = _split(ds)
+    timed, static, tcoords = split_layer(ds)
     with NetCDFAppender(path, georef=georef, static={n: ds[n].values for n in static}, attrs=_global_attrs(ds),
                         var_attrs=_var_attrs_of(ds, timed + static), complevel=complevel) as app:
         _stream(app, ds, timed, tcoords)
@@ -318,7 +318,7 @@ def write_netcdf(ds, path, *, complevel: int = 4) -> pathlib.Path:
 def write_zarr(ds, path, *, zarr_format: int = 2) -> pathlib.Path:
     """Export a stack Dataset to a CF Zarr store, one timestep at a time (atomic)."""
     georef = Georef.from_dataset(ds)
-    timed, static, tcoords = _split(ds)
+    timed, static, tcoords = split_layer(ds)
     if ds.sizes["time"] == 0:
         raise InputError("dataset has no timesteps to export")
     with ZarrAppender(path, georef=georef, static={n: ds[n].values for n in static}, attrs=_global_attrs(ds),

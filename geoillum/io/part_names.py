@@ -6,6 +6,8 @@ part names (the ``geoillum:part`` attribute, :data:`PART_ATTR`), never from file
 """
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 
 __all__ = ["TERRAIN_PART", "SUMMARY_PART", "PART_ATTR", "part_name_for_time", "time_from_part_name",
@@ -53,3 +55,9 @@ def time_from_part_name(name: str) -> np.datetime64 | None:
 def file_token_for_part(name: str) -> str:
     """File-name-safe form of a part name: colons become ``-`` (``2026-12-14T22-00-00Z``)."""
     return name.replace(":", "-")
+
+
+def tiles_folder(out_path) -> pathlib.Path:
+    """``outputs/alps.exr`` -> ``outputs/alps_tiles``."""
+    p = pathlib.Path(out_path)
+    return p.with_name(p.stem + "_tiles")

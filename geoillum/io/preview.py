@@ -31,7 +31,7 @@ Display choices (documented, not physics):
 
 This module holds :func:`render_preview` and its helpers; contact sheets and GIFs live in
 :mod:`geoillum.io.preview_sheet`, previews of a finished stack in
-:mod:`geoillum.io.preview_stack`.  All are re-exported here.
+:mod:`geoillum.io.preview_stack` (which imports this module).
 
 pyvista (and VTK) are imported lazily, so importing this module (and the CLI) stays light.
 """
@@ -43,11 +43,10 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
-from .preview_sheet import _atomic_save, _font_file, animated_gif, contact_sheet, png_info
-from .preview_stack import parse_time_utc, preview_stack, select_times
+from .preview_sheet import atomic_save, ttf_font_path, animated_gif, contact_sheet, png_info
 
 __all__ = ["render_preview", "enu_from_altaz", "stride_for", "log_lux", "auto_clim", "contact_sheet",
-           "animated_gif", "preview_stack", "select_times", "parse_time_utc"]
+           "animated_gif"]
 
 #: metres per degree of latitude / of longitude at the equator (display approximation)
 M_PER_DEG_LAT = 110_540.0
@@ -78,7 +77,7 @@ def _save_png(img: np.ndarray, path, owner=None) -> pathlib.Path:
     from PIL import Image
 
     im = Image.fromarray(np.ascontiguousarray(img))
-    return _atomic_save(path, lambda tmp: im.save(tmp, format="PNG", optimize=False, pnginfo=png_info(owner)))
+    return atomic_save(path, lambda tmp: im.save(tmp, format="PNG", optimize=False, pnginfo=png_info(owner)))
 
 
 def enu_from_altaz(altitude_deg, azimuth_deg) -> tuple[float, float, float] | None:
@@ -258,7 +257,7 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
     extent = float(max(np.ptp(east), np.ptp(north), 1.0))
     zmax = float(zdisp[valid].max())
 
-    font = _font_file()
+    font = ttf_font_path()
     f = min(width / 1280.0, height / 960.0) ** 0.6  # text scales (gently) with the picture
 
     def fs(points: float) -> int:

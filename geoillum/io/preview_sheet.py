@@ -29,7 +29,7 @@ def png_info(owner=None):
     return info
 
 
-def _atomic_save(path, save) -> pathlib.Path:
+def atomic_save(path, save) -> pathlib.Path:
     """Create ``path``'s folder if needed, then ``save(tmp)`` through :func:`atomic_path`."""
     from .atomic import atomic_path
 
@@ -49,7 +49,7 @@ def _atomic_save(path, save) -> pathlib.Path:
     return path
 
 
-def _font_file() -> str | None:
+def ttf_font_path() -> str | None:
     """A TrueType font with all ASCII glyphs (VTK's embedded Arial draws "[" as "(" and
     drops "|"): DejaVu Sans, shipped with matplotlib; None (VTK default) if absent."""
     try:
@@ -121,7 +121,7 @@ def contact_sheet(pngs: Sequence, path, *, columns: int | None = None,
 
         size = max(10, int(round(h / 40)))
         try:
-            font = ImageFont.truetype(_font_file() or "DejaVuSans.ttf", size)
+            font = ImageFont.truetype(ttf_font_path() or "DejaVuSans.ttf", size)
         except OSError:
             font = ImageFont.load_default()
     for i, im in enumerate(ims):
@@ -137,7 +137,7 @@ def contact_sheet(pngs: Sequence, path, *, columns: int | None = None,
             box = draw.textbbox(xy, text, font=font)
             draw.rectangle((box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad), fill=(0, 0, 0))
             draw.text(xy, text, fill=(255, 255, 255), font=font)
-    return _atomic_save(path, lambda tmp: sheet.save(tmp, format="PNG", pnginfo=png_info(owner)))
+    return atomic_save(path, lambda tmp: sheet.save(tmp, format="PNG", pnginfo=png_info(owner)))
 
 
 def animated_gif(pngs: Sequence, path, fps: float = 2.0, *, scale: float = 1.0) -> pathlib.Path:
@@ -162,6 +162,6 @@ def animated_gif(pngs: Sequence, path, fps: float = 2.0, *, scale: float = 1.0) 
     frames = [(im if im.size == (w, h) else im.resize((w, h), Image.LANCZOS))
               .quantize(colors=256, method=Image.Quantize.MEDIANCUT) for im in ims]
     duration = int(round(1000.0 / fps))
-    return _atomic_save(path, lambda tmp: frames[0].save(
+    return atomic_save(path, lambda tmp: frames[0].save(
         tmp, format="GIF", save_all=True, append_images=frames[1:], duration=duration,
         loop=0, disposal=1, comment=f"geoillum {__version__}".encode()))

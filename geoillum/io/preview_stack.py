@@ -13,6 +13,7 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
+from .preview import auto_clim, enu_from_altaz, log_lux, render_preview, stride_for
 from .preview_sheet import animated_gif, contact_sheet
 
 __all__ = ["preview_stack", "select_times", "parse_time_utc"]
@@ -146,9 +147,6 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
     One colour range (log10 lux) is shared by all frames so they compare.
     """
     import xarray as xr
-
-    # imported here: geoillum.io.preview re-exports this module
-    from .preview import auto_clim, enu_from_altaz, log_lux, render_preview, stride_for
 
     if isinstance(stack, xr.Dataset):
         ds = stack

@@ -80,7 +80,7 @@ def run_targets(cfg, part_files: tuple[str, ...] = (), preview_files: tuple[str,
     ``part_files`` are the file tokens of the per-timestep layout's files (``terrain``,
     ``2026-12-14T22-00-00Z``, ``summary``); ``preview_files`` the preview PNG names.
     """
-    from .tiles import tiles_folder
+    from .part_names import tiles_folder
 
     out = cfg.output
     path = pathlib.Path(out.path)

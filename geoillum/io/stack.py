@@ -10,7 +10,7 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
-from .exr_header import _read_header_attrs
+from .exr_header import read_header_attrs
 from .georef import Georef
 from .part_names import PART_ATTR, TERRAIN_PART, time_from_part_name
 
@@ -87,7 +87,7 @@ def open_stack(path) -> "xarray.Dataset":  # noqa: F821
     files = _resolve_files(path)
     parts = []  # (name, file, index, header)
     for f in files:
-        for i, h in enumerate(_read_header_attrs(f)):
+        for i, h in enumerate(read_header_attrs(f)):
             name = h[PART_ATTR].value if PART_ATTR in h else (h["name"].value if "name" in h else f.stem)
             parts.append((name, f, i, h))
     georef = None

@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import InputError, OutputError
 from .atomic import atomic_path
 from .georef import Georef
-from .part_names import OWNER_ATTR, SUMMARY_PART, TERRAIN_PART
+from .part_names import OWNER_ATTR, SUMMARY_PART, TERRAIN_PART, tiles_folder
 
 __all__ = ["TileSet", "TileStack", "TiledStackWriter", "tiles_folder", "tile_name", "read_manifest", "open_mosaic",
            "MANIFEST", "TILE_ATTR", "FORMAT"]
@@ -56,12 +56,6 @@ FORMAT = "geoillum-tiles/1"
 #: header attribute of every part of a tile: its window in the whole grid (JSON)
 TILE_ATTR = "geoillum:tile_window"
 _TILE_FILE = re.compile(r"r\d+_c\d+\.exr")
-
-
-def tiles_folder(out_path) -> pathlib.Path:
-    """``outputs/alps.exr`` -> ``outputs/alps_tiles``."""
-    p = pathlib.Path(out_path)
-    return p.with_name(p.stem + "_tiles")
 
 
 def tile_digits(shape) -> int:

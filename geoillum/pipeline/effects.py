@@ -11,10 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..light import sources, surface
-from .stages import LIGHT_STAGES, Channel, Disabled, LightStage
+from .stages import LIGHT_STAGES, NEGLIGIBLE, Channel, Disabled, LightStage, half_ulp32
 
 ZENITH_ENU = np.array([0.0, 0.0, 1.0])
-NEGLIGIBLE = "negligible"  #: how the reason of a stage skipped as negligible starts
 
 
 @dataclass(frozen=True)
@@ -191,8 +190,6 @@ class Sky(LightStage):
         return any(p in tplan.diffuse for p in self.parts)
 
     def decide(self, ctx, part):
-        from .plan import half_ulp32
-
         s = part.split(".")[0]
         hi, _ = ctx.bounds(s)
         sky_max = float(self.horizontal_lux(ctx.eph, s, float(hi)))  # its tile maximum is at ``hi``
@@ -288,8 +285,6 @@ class Stars(LightStage):
         return 0.5 * self.background_lux()
 
     def decide(self, ctx, part):
-        from .plan import half_ulp32
-
         floor = ctx.floor_lux(self)
         bound = self.bound_lux(ctx.pipeline.atmosphere)
         if ctx.pipeline.skip_negligible and bound < half_ulp32(floor):

@@ -88,7 +88,7 @@ def directions(terrain: PreparedTerrain, eph: Ephemeris, source: str, scene, *,
     return _coarse_directions(terrain, eph, source, d.grid_step, kw)
 
 
-def _coarse_index(n, step):
+def coarse_index(n, step):
     idx = np.arange(0, n, step)
     if idx[-1] != n - 1:
         idx = np.append(idx, n - 1)
@@ -106,7 +106,7 @@ def _interp_weights(n, idx):
 
 def _coarse_directions(terrain, eph, source, step, kw):
     ny, nx = terrain.shape
-    ri, ci = _coarse_index(ny, step), _coarse_index(nx, step)
+    ri, ci = coarse_index(ny, step), coarse_index(nx, step)
     lat = np.broadcast_to(terrain.lat_deg, (ny, nx))[np.ix_(ri, ci)]
     lon = np.broadcast_to(terrain.lon_deg, (ny, nx))[np.ix_(ri, ci)]
     el = np.nan_to_num(terrain.elevation_m[np.ix_(ri, ci)])

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
-from .engine import PreparedTerrain, Stages, _coarse_index, light_timestep
+from .engine import PreparedTerrain, Stages, coarse_index, light_timestep
 from ..astro.ephemeris import compute_ephemeris
 from ..errors import DEMError, InputError, OutputError
 from .plan import RunPlan, make_plan
@@ -119,17 +119,17 @@ def prepare_terrain(dem, scene, stages: Stages, *, geometry=None, k_norm=1.0) ->
         with stages("terrain.horizons"):
             # on the global block lattice of geoillum.pipeline.tiling, so that tiled runs are bit-identical
             t.horizons = horizon_angles_blocked(lambda w: elev[w.slices], elev.shape, Window(0, ny, 0, nx),
-                                                dx_rows_m=_row_dx(dx, ny), dy_m=t.dy_m,
+                                                dx_rows_m=row_dx_m(dx, ny), dy_m=t.dy_m,
                                                 n_sectors=tp.sectors, max_distance_m=tp.max_distance_m)
         if tp.sky_view:
             with stages("terrain.sky_view"):
                 t.sky_view = sh.sky_view_factor(t.horizons, slope_deg=t.slope_deg, aspect_deg=t.aspect_deg)
     if tp.shadows:
-        t.dx_m = _row_dx(dx, ny)
+        t.dx_m = row_dx_m(dx, ny)
     return t
 
 
-def _row_dx(dx, ny):
+def row_dx_m(dx, ny):
     """Per-row east-west spacing for the shadow kernels (mean over a row on projected grids) [m].
 
     A geographic row whose cell centres lie on a pole has no east-west spacing (its cells are
@@ -153,7 +153,7 @@ def coarse_grid(geom, ny, nx, n=9):
     The nodes are every ``max(1, (cells − 1) // (n − 1))``-th row and column plus the last
     (edges included): from ``min(cells, n)`` to ``2n − 2`` a side (every cell while a side has
     fewer than ``2n − 1`` cells)."""
-    ri, ci = _coarse_index(ny, max(1, (ny - 1) // (n - 1))), _coarse_index(nx, max(1, (nx - 1) // (n - 1)))
+    ri, ci = coarse_index(ny, max(1, (ny - 1) // (n - 1))), coarse_index(nx, max(1, (nx - 1) // (n - 1)))
     lat = np.broadcast_to(geom["lat_deg"].values, (ny, nx))[np.ix_(ri, ci)]
     lon = np.broadcast_to(geom["lon_deg"].values, (ny, nx))[np.ix_(ri, ci)]
     half = 0.0
@@ -329,7 +329,7 @@ def horizon_block(scene, geom, ny: int) -> int:
     """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.pipeline.tiling`)."""
     from . import tiling
 
-    dx_rows = _row_dx(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
+    dx_rows = row_dx_m(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
     dy_mean = float(np.mean(np.asarray(geom["dy_m"].values, dtype=np.float64)))
     return tiling.horizon_block_cells(tiling.horizon_halo_cells(
         as_pipeline(scene).terrain.max_distance_m, dx_rows_m=dx_rows, dy_m=dy_mean))
@@ -466,8 +466,8 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
                     channels, skipped = backend.timestep(tp, stages)
                 for st, why in list(tp.skipped) + list(skipped):
                     summary.skipped.append((tp.time_utc, st, why))
-                channels = _complete(channels, plan, tp, terrain.shape, layers)
-                attrs = _part_attrs(tp, list(tp.skipped) + list(skipped))
+                channels = complete_channels(channels, plan, tp, terrain.shape, layers)
+                attrs = part_attrs(tp, list(tp.skipped) + list(skipped))
                 with stages("write"):
                     if tiles is None:
                         writer.pixel_type = pixel_types(out.pixel_type, channels)
@@ -553,7 +553,7 @@ def _layers(out, plan: RunPlan):
     return [c for c in out.layers if c in plan.channels or c == "sky_view"]
 
 
-def _complete(channels, plan, tp, shape, layers):
+def complete_channels(channels, plan, tp, shape, layers):
     """Constant planes for sources skipped at this timestep, so every part has the same channels.
 
     Below the horizon (or exactly 0) the light is 0; a channel whose stages were skipped as
@@ -573,7 +573,7 @@ def _complete(channels, plan, tp, shape, layers):
     return {k: v for k, v in full.items() if k in layers or k == "total.lux"}
 
 
-def _part_attrs(tp, skipped):
+def part_attrs(tp, skipped):
     c = tp.centre
     return {
         "geoillum:julian_date": float(tp.jd),

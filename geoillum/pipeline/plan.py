@@ -17,16 +17,14 @@ once per timestep for the whole DEM, so a tiled run decides exactly as a whole-t
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..astro.ephemeris import Ephemeris, source_direction
-from . import Pipeline, as_pipeline
-from .effects import NEGLIGIBLE
-from ..config.scene import Scene
 from ..astro.timescale import jd_to_iso
+from ..config.scene import Scene
+from .stages import FLOAT32_HALF_ULP, NEGLIGIBLE, Pipeline, as_pipeline, half_ulp32  # noqa: F401  (the plan's API)
 
 #: Slack on the altitude bounds for what the coarse grid does not see [deg]: a cell's height
 #: (with parallax a cell 9 km up sees the Moon ≤ 0.0014° lower than the grid's 0 m), the
@@ -35,7 +33,6 @@ DIRECTION_MARGIN_DEG = 0.05
 #: the most ground per radian of turn of the vertical on WGS84: the polar radius of curvature
 #: a/√(1−e²) [km]; moving that far turns the topocentric Moon by ≤ R/(d − R) besides [rad]
 PARALLAX_RADIUS_KM = 6399.594
-FLOAT32_HALF_ULP = 2.0 ** -24  #: y·2⁻²⁴ is 0.5–1 ulp of a float32 y; see :func:`half_ulp32`
 
 
 @dataclass(frozen=True)
@@ -103,26 +100,6 @@ def tile_altitude_bounds(eph: Ephemeris, source: str, coarse_lat, coarse_lon, ha
 
         hi, lo = (h + float(refraction_deg(np.clip(h, -90.0, 90.0), model=dirs.refraction)) for h in (hi, lo))
     return hi, lo
-
-
-def half_ulp32(floor_lux: float) -> float:
-    """A term below this, added to any float32 total T ≥ ``floor_lux``, leaves T unchanged [lux].
-
-    Half the float32 spacing in the binade of the floor, 2^(⌊log2 floor⌋ − 24), is at most half
-    an ulp of every float32 ≥ the floor; less 2⁻²⁴ of it so that the term, rounded to float32
-    itself, stays below it (a tie would round to even).  ``floor·2⁻²⁴`` is no such bound: in
-    the upper half of a binade it is up to a whole ulp.  Where that bound is below float32's
-    normal range (floors under ~2⁻¹⁰²), the largest float32 subnormal under half the spacing (they
-    are 2⁻¹⁴⁹ apart: a term rounded to float32 could otherwise tie), which is 0 for floors under
-    2⁻¹²⁴.  0 for a floor ≤ 0: nothing is negligible then.
-    """
-    if not floor_lux > 0.0:
-        return 0.0
-    _, e = np.frexp(float(floor_lux))  # floor = m·2^e, 0.5 ≤ m < 1
-    limit = float(np.ldexp(1.0 - 2.0 ** -24, int(e) - 25))
-    if limit < 2.0 ** -126:
-        limit = math.floor(limit / 2.0 ** -149) * 2.0 ** -149
-    return limit
 
 
 @dataclass

@@ -22,6 +22,7 @@ accuracy study read the channels.  :data:`LIGHT_STAGES` lists the stage builders
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -117,6 +118,31 @@ class TerrainPlan:
                                max_distance_m=self.max_distance_m)
 
 
+# ------------------------------------------------------------------------------ negligible terms
+FLOAT32_HALF_ULP = 2.0 ** -24  #: y·2⁻²⁴ is 0.5–1 ulp of a float32 y; see :func:`half_ulp32`
+NEGLIGIBLE = "negligible"  #: how the reason of a stage skipped as negligible starts
+
+
+def half_ulp32(floor_lux: float) -> float:
+    """A term below this, added to any float32 total T ≥ ``floor_lux``, leaves T unchanged [lux].
+
+    Half the float32 spacing in the binade of the floor, 2^(⌊log2 floor⌋ − 24), is at most half
+    an ulp of every float32 ≥ the floor; less 2⁻²⁴ of it so that the term, rounded to float32
+    itself, stays below it (a tie would round to even).  ``floor·2⁻²⁴`` is no such bound: in
+    the upper half of a binade it is up to a whole ulp.  Where that bound is below float32's
+    normal range (floors under ~2⁻¹⁰²), the largest float32 subnormal under half the spacing (they
+    are 2⁻¹⁴⁹ apart: a term rounded to float32 could otherwise tie), which is 0 for floors under
+    2⁻¹²⁴.  0 for a floor ≤ 0: nothing is negligible then.
+    """
+    if not floor_lux > 0.0:
+        return 0.0
+    _, e = np.frexp(float(floor_lux))  # floor = m·2^e, 0.5 ≤ m < 1
+    limit = float(np.ldexp(1.0 - 2.0 ** -24, int(e) - 25))
+    if limit < 2.0 ** -126:
+        limit = math.floor(limit / 2.0 ** -149) * 2.0 ** -149
+    return limit
+
+
 # ------------------------------------------------------------------------------ stages
 class LightStage:
     """A light term.  Subclasses set ``name``, ``channels`` and ``parts`` and implement the rest.
@@ -192,7 +218,7 @@ def register_stage(builder: Callable, *, options=(), before: str | None = None,
     ``accuracy`` is ``(family, rows)`` for the accuracy study.  The scene model is rebuilt so
     that the new keys validate.
     """
-    from ..config import options as models, scene as scene_module
+    from ..config import models as config_models, options as models
 
     if accuracy is not None:
         STAGE_ACCURACY[accuracy[0]] = accuracy[1]
@@ -203,13 +229,13 @@ def register_stage(builder: Callable, *, options=(), before: str | None = None,
         LIGHT_STAGES.insert(names.index(before) if before in names else len(LIGHT_STAGES), builder)
     # (a builder's ``stage_name`` attribute names the stage it builds, for ``before``)
     if options:
-        scene_module.rebuild_scene_model()
+        config_models.rebuild_scene_model()
     compile_scene.cache_clear()
 
 
 def unregister_stage(builder: Callable, *, options=(), accuracy: tuple | None = None) -> None:
     """Undo :func:`register_stage` (tests)."""
-    from ..config import options as models, scene as scene_module
+    from ..config import models as config_models, options as models
 
     if accuracy is not None:
         STAGE_ACCURACY.pop(accuracy[0], None)
@@ -218,7 +244,7 @@ def unregister_stage(builder: Callable, *, options=(), accuracy: tuple | None = 
     for opt in options:
         models.OPTIONS.pop(opt.key, None)
     if options:
-        scene_module.rebuild_scene_model()
+        config_models.rebuild_scene_model()
     compile_scene.cache_clear()
 
 
@@ -275,8 +301,6 @@ def _airmass_model(scene: Scene) -> str:
 @functools.lru_cache(maxsize=64)
 def compile_scene(scene: Scene) -> Pipeline:
     """Resolve every option of ``scene`` once into a :class:`Pipeline` (cached per scene)."""
-    from . import effects as light  # noqa: F401  (registers the built-in stages)
-
     terrain = TerrainPlan(
         normals_method=scene["terrain.normals"],
         shadow_method=scene["terrain.shadow_method"] if scene["terrain.shadows"] else None,

@@ -6,10 +6,10 @@ strictly increasing with the index. The curved-earth tangent slope [-] from an o
 ``s`` and ``(w_u - w_o) / (s_o - s_u) - s_o / R`` looking back, so the largest one is a
 tangent to the upper hull of the points in the window either way.
 
-:func:`_pass_down` builds every block's suffix hull once and answers from it both the
+:func:`pass_down` builds every block's suffix hull once and answers from it both the
 queries that look up (toward increasing index) within a block and those that look down
 into it from the next block; run on a line and on its mirror image it gives both
-directions of the line. :func:`_far_line` is the one-direction sweep (a suffix hull per
+directions of the line. :func:`far_line` is the one-direction sweep (a suffix hull per
 block, the next block's prefix hull built lazily, only as far as a query needs). Numba
 kernels on plain arrays, no I/O.
 """
@@ -114,7 +114,7 @@ def _scan_down(S, W, V, cmax, o, k, klo, lim, t, dlong):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _chunk_max(W, ilo, ihi, cmax):
+def chunk_max(W, ilo, ihi, cmax):
     """cmax[c] = the highest W of samples c*CHUNK .. c*CHUNK+CHUNK-1 (-inf marks invalid)."""
     for kc in range(ilo // CHUNK, ihi // CHUNK + 1):
         a = max(kc * CHUNK, ilo)
@@ -127,7 +127,7 @@ def _chunk_max(W, ilo, ihi, cmax):
 
 
 @njit(cache=True, inline="always", error_model="numpy")  # inlined: ~1.6x faster than a call
-def _pass_down(S, W, V, B, ilo, ihi, near, max_dist, own, cross, lb, lb_on, cmax, bmax, hs, hw):
+def pass_down(S, W, V, B, ilo, ihi, near, max_dist, own, cross, lb, lb_on, cmax, bmax, hs, hw):
     """Sweep one line toward decreasing index, keeping the current block's suffix hull.
 
     S, W, V, B : along-line distance [m] (increasing), curvature-reduced elevation [m]
@@ -199,7 +199,7 @@ def _cross_query(S, W, V, o, top, hs, hw, cross, lb, lb_on, n, wmax, s_end, dlon
 
 
 @njit(cache=True, error_model="numpy")  # called per line: not inlined (compile time)
-def _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l):
+def far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l):
     """Far-field tangent slope of every point of one line toward increasing index.
 
     S, W, V : along-line distance [m], curvature-reduced elevation w [m], validity; B, nblk :
@@ -224,7 +224,7 @@ def _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw
                 if W[i] > cmax[i // CHUNK]:
                     cmax[i // CHUNK] = W[i]
     # ---- far field: samples u >= i + near + 1 only (the near field is marched exactly
-    # from each cell centre by _combine), within (S_i, S_i + D]. Blocks of length D
+    # from each cell centre by combine_near_far), within (S_i, S_i + D]. Blocks of length D
     # keyed on the observer i. Pass A: from u to the end of i's block, hull built
     # backwards (stack, top = leftmost), tangent by galloping search.
     top = 0

@@ -11,10 +11,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ._sweep import NEG_HALF_PI, _atan, _line_position
+from ._sweep import NEG_HALF_PI, atan_kernel, line_position
 
 COMBINE_CHUNK = 1  # rows blocks handed to a thread at a time (dynamic scheduling)
-COMBINE_ROWS = 16  # rows per work item of _combine
+COMBINE_ROWS = 16  # rows per work item of combine_near_far
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -83,7 +83,7 @@ def _near_max(zc, rk, fr, x, n1, io, jo, zo, d, cv, tbest):
 
 
 @njit(cache=True)
-def _nodata_spans(zc):
+def nodata_spans(zc):
     """Runs of non-finite cells per row of zc, CSR style: row r holds [a[k], b[k]) for
     k in ptr[r]:ptr[r+1]."""
     n0, n1 = zc.shape
@@ -128,7 +128,7 @@ def _far_cell(F, ci, lmin, n1, j):  # F: one row (nlines,)
     for li in range(l0 - 2, l0 + 2):
         if li < 0 or li >= nl:
             continue
-        inside, j0, f = _line_position((li + lmin) + ci, n1)
+        inside, j0, f = line_position((li + lmin) + ci, n1)
         if not inside:
             continue
         v = F[li]
@@ -147,7 +147,7 @@ def _far_cell(F, ci, lmin, n1, j):  # F: one row (nlines,)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_rows, sub_steps, out, flat, flip,
+def combine_near_far(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_rows, sub_steps, out, flat, flip,
              span_ptr, span_a, span_b):
     """Horizon angle [rad] per cell: max(exact near field, interpolated far field).
 
@@ -158,7 +158,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
     is out[i', j] (steep) or out[j, i'] (flat), i' = n0 - 1 - i when ``flip``. Row by row:
     for each near-field offset the interior cells of the row take the
     same fractional offsets (one vectorised pass); the row ends and samples touching
-    nodata (``span_*``, from :func:`_nodata_spans`) are redone cell by cell.
+    nodata (``span_*``, from :func:`nodata_spans`) are redone cell by cell.
     """
     n0, n1 = zc.shape
     nsub = min(near, sub_rows) * sub_steps
@@ -198,7 +198,7 @@ def _combine(F, lmin, zc, c, step_lat, max_dist, inv_r, curvature, near, sub_row
 @njit(cache=True, error_model="numpy")
 def _combine_rows(rb, F, lmin, zc, c, step_lat, cv, out, flat, flip, span_ptr, span_a, span_b, ntot, q_t, q_row, q_fr,
                   nq_j, nq_min, inv_d, corr):
-    """Rows ``rb * COMBINE_ROWS ...`` of :func:`_combine` (the body of its parallel loop).
+    """Rows ``rb * COMBINE_ROWS ...`` of :func:`combine_near_far` (the body of its parallel loop).
 
     Compiled on its own, so that numba's parallel passes see a one-call loop: their cost grows
     with the loop body, and the split cuts the first compile without changing a result.
@@ -287,7 +287,7 @@ def _combine_rows(rb, F, lmin, zc, c, step_lat, cv, out, flat, flip, span_ptr, s
                     tb[j] = _near_max(zc, rk, fr, x, n1, i, j, zo_row[j], t * step_lat[j], cv, tb[j])
         # far field + near field
         for j in range(n1):
-            ta[j] = _atan(tb[j])
+            ta[j] = atan_kernel(tb[j])
         ci = c[i]
         kc = int(math.floor(ci))
         Fi = F[i]
@@ -348,7 +348,7 @@ def _combine_rows(rb, F, lmin, zc, c, step_lat, cv, out, flat, flip, span_ptr, s
 
 
 @njit(parallel=True, cache=True)
-def _frame(z, flat, flip, out):
+def frame_of_lines(z, flat, flip, out):
     """out = z (steep) or z.T (flat), rows reversed when ``flip``: a sweep frame, float64."""
     n0, n1 = out.shape
     tb = 32

@@ -2,7 +2,7 @@
 lines along one azimuth (and, on request, the opposite one), sampled once, swept with the
 upper convex hulls of :mod:`._hull`.
 
-Numba kernels on plain arrays, no I/O. ``_atan`` (Cephes, within 1 ulp of libm) vectorises
+Numba kernels on plain arrays, no I/O. ``atan_kernel`` (Cephes, within 1 ulp of libm) vectorises
 where ``math.atan`` does not.
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from ._hull import CHUNK, _chunk_max, _far_line, _pass_down
+from ._hull import CHUNK, chunk_max, far_line, pass_down
 
 EARTH_RADIUS_M = 6371008.8  # IUGG mean Earth radius [m]
 NEG_HALF_PI = -0.5 * math.pi
@@ -32,7 +32,7 @@ _MOREBITS = 6.123233995736765886130e-17
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _atan(x):
+def atan_kernel(x):
     ax = abs(x)
     big = ax > _T3P8
     mid = ax > 0.66
@@ -49,7 +49,7 @@ def _atan(x):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _line_position(x, n1):
+def line_position(x, n1):
     """``(inside, j0, f)``: a line point at fractional column x of a row of n1 cells lies
     between cells j0 and j0 + 1, at fraction f. The one rule the sweep samples lines by and
     :func:`geoillum.terrain._nearfield._far_cell` finds them by."""
@@ -69,7 +69,7 @@ def _line_position(x, n1):
 def _line_sample(zc, i, x, n1):
     """Elevation of frame row i at fractional column x: linear between the two cells, the
     nearer valid one next to nodata, NaN outside the row or on nodata."""
-    inside, j0, f = _line_position(x, n1)
+    inside, j0, f = line_position(x, n1)
     if not inside:
         return np.nan
     za = np.float64(zc[i, j0])  # float32 frames: arithmetic in float64
@@ -92,7 +92,7 @@ def _line_angles(best, S, V, s_off, cr, ia, ilo, ihi, ib, H):
     Vs = V[ilo:ihi + 1]
     Hs = H[ilo:ihi + 1]
     for p in range(m):
-        a = _atan(bs[p] + (Ss[p] - s_off) * cr)
+        a = atan_kernel(bs[p] + (Ss[p] - s_off) * cr)
         Hs[p] = a if Vs[p] & (bs[p] != -np.inf) else np.nan
     for i in range(ia, ilo):
         H[i] = np.nan
@@ -120,7 +120,7 @@ def _sweep_work(n0, cache=None):
     return work
 
 
-def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, cache=None, both=False):
+def sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, cache=None, both=False):
     """Sweep all lines of one azimuth in the canonical frame (and of the opposite one).
 
     zc : (n0, n1) float64 — elevation, "ahead" (the look direction) = increasing axis 0.
@@ -133,12 +133,12 @@ def _sweep_lines(zc, c, sp0, sp1, max_dist, inv_r, curvature, near, buf=None, ca
     cache : dict that keeps the per-thread work arrays between calls, or None.
 
     both : also the opposite direction (toward decreasing axis 0) from the same lines: each
-        block's hulls are built once for the two (:func:`._hull._pass_down` on the line and
+        block's hulls are built once for the two (:func:`._hull.pass_down` on the line and
         on its mirror image).
 
     Returns ``(F, lmin)``: F (n0, nlines) float32 — far-field horizon angle [rad] of line
     ``lmin + l`` at step i (NaN where the line sample is invalid or sees no terrain; left
-    unwritten where the line is outside the grid, which :func:`._nearfield._combine` never reads).
+    unwritten where the line is outside the grid, which :func:`._nearfield.combine_near_far` never reads).
     With ``both``, ``(F, Fb, lmin)``: ``Fb[k]`` is the opposite direction's at step ``n0 - 1 - k``
     (the row order of the reversed frame).
     """
@@ -293,7 +293,7 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, Fb, both, lmin,
                     B[i] = int(S[i] / max_dist) if finite_d else 0
                 nblk = B[n0 - 1] + 2
             if not both:
-                _far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
+                far_line(S, W, V, ilo, ihi, B, nblk, finite_d, max_dist, near, best, hs, hw, cmax, bmax_l)
                 _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, Hg[g])
                 continue
             # ---- both directions: the line and its mirror image (s -> -s, index k = n0-1-i,
@@ -314,16 +314,16 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, Fb, both, lmin,
             cM[klo:khi + 1] = -np.inf
             bmaxm = bmax_m[:btop + 1] if btop + 1 <= bmax_m.shape[0] else np.empty(btop + 1)
             if finite_d:
-                _chunk_max(W, ilo, ihi, cmax)
-                _chunk_max(Wm, klo, khi, cmax_m)
+                chunk_max(W, ilo, ihi, cmax)
+                chunk_max(Wm, klo, khi, cmax_m)
                 bmaxm[:] = -np.inf
                 for k in range(klo, khi + 1):
                     if Wm[k] > bmaxm[Bm[k]]:
                         bmaxm[Bm[k]] = Wm[k]
             # look up along the line (own) and down into each block (cross, for the mirror);
             # then the mirror, its look-down queries bounded by the first pass's results
-            _pass_down(S, W, V, B, ilo, ihi, near, max_dist, oA, cA, oA, False, cmax, bmaxm, hs, hw)
-            _pass_down(Sm, Wm, Vm, Bm, klo, khi, near, max_dist, oM, cM, oA, True, cmax_m, bmaxm, hs, hw)
+            pass_down(S, W, V, B, ilo, ihi, near, max_dist, oA, cA, oA, False, cmax, bmaxm, hs, hw)
+            pass_down(Sm, Wm, Vm, Bm, klo, khi, near, max_dist, oM, cM, oA, True, cmax_m, bmaxm, hs, hw)
             for i in range(ilo, ihi + 1):
                 best[i] = max(oA[i], cM[n0 - 1 - i])
             for k in range(klo, khi + 1):
@@ -331,7 +331,7 @@ def _sweep_range(zc, c, sp0, sp1, max_dist, inv_r, curvature, F, Fb, both, lmin,
             _line_angles(best, S, V, 0.0, cr, ia, ilo, ihi, ib, Hg[g])
             _line_angles(best_m, Sm, Vm, 0.0, cr, n0 - 1 - ib, klo, khi, n0 - 1 - ia, Hb[g])
         # rows outside [ia, ib] are left as they are: no line of the group crosses the grid
-        # there, and _combine reads a line only where it does
+        # there, and combine_near_far reads a line only where it does
         for i in range(ia, ib + 1):
             Fr = F[i, l0g:l0g + ng]
             for g in range(ng):

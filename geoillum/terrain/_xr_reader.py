@@ -26,7 +26,7 @@ def read_xarray(p: pathlib.Path, *, crs=None):
     """Read a NetCDF or Zarr DEM into the terrain ``DataArray`` (see :func:`readers.open_dem`)."""
     import xarray as xr
 
-    from .readers import build_dem
+    from .dem import build_dem
 
     src = str(p)
     try:

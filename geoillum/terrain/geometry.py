@@ -42,7 +42,7 @@ def _ellipsoid(crs) -> tuple[float, float]:
     return float(ell.semi_major_metre), (0.0 if not inv_f else 1.0 / float(inv_f))
 
 
-def _to_lonlat(crs, x, y):
+def to_lonlat(crs, x, y):
     """Projected ``x, y`` [CRS units] -> ``lon, lat`` [deg] on the CRS's own datum."""
     import pyproj
 
@@ -183,7 +183,7 @@ def projection_factors(crs, x, y, *, full_max_cells=FACTORS_FULL_MAX_CELLS):
         cols = np.unique(np.r_[np.linspace(0, nx - 1, min(nx, FACTORS_COARSE_NODES)).round()]
                          .astype(int))
     xx, yy = np.meshgrid(x[cols], y[rows])
-    lon, lat = _to_lonlat(crs, xx, yy)
+    lon, lat = to_lonlat(crs, xx, yy)
     fac = pyproj.Proj(crs).get_factors(lon, lat)
     conv = -np.asarray(fac.meridian_convergence, dtype=np.float64)
     h = np.asarray(fac.meridional_scale, dtype=np.float64)
@@ -248,7 +248,7 @@ def cell_geometry(dem: xr.DataArray) -> xr.Dataset:
         }
     else:
         xx, yy = np.meshgrid(x, y)
-        lon, lat = _to_lonlat(crs, xx, yy)
+        lon, lat = to_lonlat(crs, xx, yy)
         fac = projection_factors(crs, x, y)
         k = fac["scale_factor"]
         unit = crs.axis_info[0].unit_conversion_factor if crs.axis_info else 1.0

@@ -44,13 +44,13 @@ Beyond the grid (and beyond ``D``) the sky is open: a cell that sees no terrain 
 direction gets horizon -pi/2.
 
 Performance layout: the far-field horizon of every line point goes to one (steps x lines)
-float32 table (no scatter); :func:`_combine` locates each cell's two bracketing line
+float32 table (no scatter); :func:`combine_near_far` locates each cell's two bracketing line
 points exactly as the sweep placed them and, row by row, marches the near field for all
 interior cells of the row in one branch-free (SIMD) pass, redoing only row ends and
 samples that touch nodata. Lines are sampled in groups of ``LINE_GROUP`` neighbours,
 row by row, so the grid is read in memory order. float32 DEMs keep float32 frames
 (every sample is promoted to float64 before any arithmetic: identical results, half the
-memory). ``_atan`` (Cephes, within 1 ulp of libm) vectorises where ``math.atan`` does not.
+memory). ``atan_kernel`` (Cephes, within 1 ulp of libm) vectorises where ``math.atan`` does not.
 
 Per-row east-west spacing (geographic grids): on steep lines the column shift per row
 is ``dy tan(az) / dx[row]`` (constant grid azimuth, a rhumb line on the local plane);
@@ -75,8 +75,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from ._nearfield import COMBINE_CHUNK, _combine, _frame, _nodata_spans
-from ._sweep import EARTH_RADIUS_M, _sweep_lines  # noqa: F401 (EARTH_RADIUS_M: public here)
+from ._nearfield import COMBINE_CHUNK, combine_near_far, frame_of_lines, nodata_spans
+from ._sweep import EARTH_RADIUS_M, sweep_lines  # noqa: F401 (EARTH_RADIUS_M: public here)
 
 SHADOW_NODATA = np.uint8(255)  # flag for nodata cells in uint8 shadow rasters
 SUB_ROWS = 2  # rows next to the cell sampled in sub-steps (bilinear)
@@ -85,7 +85,7 @@ SECTOR_SUB_STEPS = 4  # the same for the sector precompute
 NEAR_CELLS = 8  # steps marched exactly from each cell centre before the hull takes over
 
 
-def _as_dx_rows(dx_m, ny):
+def as_dx_rows(dx_m, ny):
     dx = np.asarray(dx_m, dtype=np.float64)
     if dx.ndim == 0:
         return np.full(ny, float(dx))
@@ -108,15 +108,15 @@ def _frame_of(z, flat, flip, cache):
         else:
             cache[key] = np.empty(z.shape[::-1] if flat else z.shape, dtype=fdt)
             src = np.ascontiguousarray(z, dtype=fdt)
-            _frame(src if src.flags.writeable else src.copy(), bool(flat), bool(flip), cache[key])
+            frame_of_lines(src if src.flags.writeable else src.copy(), bool(flat), bool(flip), cache[key])
     skey = ("spans",) + key
     if skey not in cache:
-        cache[skey] = _nodata_spans(cache[key])
+        cache[skey] = nodata_spans(cache[key])
     return cache[key], cache[skey]
 
 
 def _lines(z, dx_rows, dy, azimuth_deg, origin):
-    """Sweep geometry of one azimuth: ``(flat, flip, c, sp0, sp1, step_lat)`` (see _sweep_lines)."""
+    """Sweep geometry of one azimuth: ``(flat, flip, c, sp0, sp1, step_lat)`` (see sweep_lines)."""
     row0, col0 = int(origin[0]), int(origin[1])
     ny, nx = z.shape
     az = math.radians(azimuth_deg % 360.0)
@@ -185,12 +185,12 @@ def horizon_tangent_frame(z, dx_rows, dy, azimuth_deg, max_dist, curvature, eart
     zc, spans = _frame_of(z, flat, flip, cache)
     n0, n1 = zc.shape
     inv_r = 1.0 / earth_radius_m
-    F, lmin = _sweep_lines(zc, c, sp0, sp1, float(max_dist), inv_r, bool(curvature), int(near),
+    F, lmin = sweep_lines(zc, c, sp0, sp1, float(max_dist), inv_r, bool(curvature), int(near),
                            buf=_fbuf(cache, n0, n1), cache=cache)
     if out is None:
         out = np.empty(z.shape, dtype=np.float32)
     with numba.parallel_chunksize(COMBINE_CHUNK):
-        _combine(F, lmin, zc, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
+        combine_near_far(F, lmin, zc, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
                  int(sub_steps), out, flat, flip, *spans)
     return out
 
@@ -224,7 +224,7 @@ def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth
     zr, spans_r = _frame_of(z, flat, True, cache)
     n0, n1 = zf.shape
     inv_r = 1.0 / earth_radius_m
-    F, Fb, lmin = _sweep_lines(zf, c, sp0, sp1, float(max_dist), inv_r, bool(curvature), int(near),
+    F, Fb, lmin = sweep_lines(zf, c, sp0, sp1, float(max_dist), inv_r, bool(curvature), int(near),
                                buf=_fbuf(cache, n0, n1, 2), cache=cache, both=True)
     c_r = np.ascontiguousarray(c[::-1])
     res = [np.empty(z.shape, dtype=np.float32) if out is None else out,
@@ -232,9 +232,9 @@ def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth
     # the unflipped sweep looks toward increasing frame rows
     ahead, behind = (res[1], res[0]) if flip else (res[0], res[1])
     with numba.parallel_chunksize(COMBINE_CHUNK):
-        _combine(F, lmin, zf, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
+        combine_near_far(F, lmin, zf, c, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
                  int(sub_steps), ahead, flat, False, *spans_f)
-        _combine(Fb, lmin, zr, c_r, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
+        combine_near_far(Fb, lmin, zr, c_r, step_lat, float(max_dist), inv_r, bool(curvature), int(near), int(sub_rows),
                  int(sub_steps), behind, flat, True, *spans_r)
     return res[0], res[1]
 

@@ -20,7 +20,7 @@ def mosaic(tiles: list[xr.DataArray]) -> xr.DataArray:
     """
     import pyproj
 
-    from .readers import build_dem
+    from .dem import build_dem
 
     first = tiles[0]
     names = [t.attrs["source"] for t in tiles]

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from .horizons import (EARTH_RADIUS_M, SECTOR_SUB_STEPS, SHADOW_NODATA, compare_kernel, horizon_tangent_frame, horizon_tangent_pair, shadow_from_horizons_kernel, shadow_from_two_planes, darken_from_two_planes, sky_view_kernel, _as_dx_rows)
+from .horizons import (EARTH_RADIUS_M, SECTOR_SUB_STEPS, SHADOW_NODATA, compare_kernel, horizon_tangent_frame, horizon_tangent_pair, shadow_from_horizons_kernel, shadow_from_two_planes, darken_from_two_planes, sky_view_kernel, as_dx_rows)
 
 SECTOR_NEAR_CELLS = 4  # default exact near field of horizon_angles [steps]
 SWEEP_NEAR_CELLS = 32  # default exact near field of shadow_sweep / horizon_along [steps]
@@ -50,7 +50,7 @@ def _check_grid(elevation_m, dx_m, dy_m):
         raise InputError(f"elevation_m must be a 2-D (ny, nx) array, got shape {z.shape!r}")
     ny, nx = z.shape
     try:
-        dx = _as_dx_rows(dx_m, ny)
+        dx = as_dx_rows(dx_m, ny)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     if not np.all(np.isfinite(dx)) or np.any(dx <= 0):
