@@ -99,7 +99,8 @@ T_JOB = ["tests/test_job.py", "tests/test_resume_parts.py", "tests/test_negligib
 NOT_RUN = ["tests/test_distributed.py", "tests/test_distributed_tiles.py", "tests/test_signals.py",
            "tests/test_disk_full.py", "tests/test_preview.py", "tests/test_bad_input_corpus.py",
            "tests/test_user_mistakes.py", "tests/test_point_cli.py", "tests/test_terrain_cli.py",
-           "tests/test_file_safety.py", "tests/test_readme.py", "tests/test_config_bounds.py"]
+           "tests/test_file_safety.py", "tests/test_readme.py", "tests/test_config_bounds.py",
+           "tests/test_architecture.py"]  # (the architecture test reads the source, it runs no code)
 
 #: the raster property tests of test_hard_cases (random DEMs x scenes, 10-40 s each): kept where
 #: the raster pipeline is what is mutated (surface, terrain); the light models are reached by
@@ -152,8 +153,15 @@ GROUPS: dict[str, Group] = {
                               "tests/test_topocentric.py", "tests/test_validated_dates_warning.py",
                               "tests/test_paper_series.py"]),
     "light": _g(["geoillum/light/sources.py", "geoillum/light/moonmag.py", "geoillum/light/usno.py", "geoillum/light/nightsky.py",
-                 "geoillum/light/atmosphere.py", "geoillum/pipeline/effects.py",
-                  "geoillum/pipeline/stages.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
+                 "geoillum/light/atmosphere.py"], T_LIGHT + T_RASTER, deselect=RASTER_PROPERTIES),
+    # the compiled scene: every stage's decision (the plan's tests), block (the engine's), point
+    # (the light tests) and registration (the walk-through's toy stage)
+    "stages": _g(["geoillum/pipeline/stages.py", "geoillum/pipeline/effects.py"],
+                 T_LIGHT + T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
+                                               "tests/test_continuity.py", "tests/test_apparent_altitude.py",
+                                               "tests/test_luminance_albedo.py", "tests/test_engine_rules.py",
+                                               "tests/test_engine_edges.py", "tests/test_add_an_effect.py"],
+                 deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/light/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),
     "plan": _g(["geoillum/pipeline/plan.py"], T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
