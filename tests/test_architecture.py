@@ -6,7 +6,8 @@
 * the physics (``astro/``, ``light/``, the terrain kernels) imports no I/O, CLI or job code;
 * only the scene compiler (``pipeline/stages.py`` and the stage builders of
   ``pipeline/effects.py``) reads a scene's options (``scene["…"]``);
-* no module over ~400 lines except the numba kernels, no function over ~80 lines outside them.
+* no module over ~400 lines of code (its docstring not counted) except the numba kernels, no
+  function over ~80 lines outside them.
 """
 from __future__ import annotations
 
@@ -23,9 +24,8 @@ PHYSICS = ("astro/", "light/", "terrain/normals.py", "terrain/geometry.py", "ter
 NOT_PHYSICS = ("geoillum.io", "geoillum.cli", "geoillum.pipeline", "geoillum.distributed", "geoillum.config",
                "rasterio", "OpenImageIO", "OpenEXR", "pyvista", "yaml")
 SCENE_READERS = {"pipeline/stages.py", "pipeline/effects.py"}
-#: modules still over the limits (issue 14 lists them; each is to be split, then removed here)
-OVER_LIMIT = {"io/exr.py", "io/safety.py", "light/usno.py", "pipeline/job.py"}
-LONG_FUNCTIONS = {"render_preview", "preview_stack", "open_stack", "assemble_multipart", "_run_started"}
+MAX_MODULE_LINES = 420  #: a module's lines, its docstring (the equations, the references) not counted
+MAX_FUNCTION_LINES = 85  #: a function's lines, its docstring included
 
 
 def _modules():
@@ -145,12 +145,18 @@ def test_modules_and_functions_stay_small():
     too_long, long_functions = [], []
     for p in PKG.rglob("*.py"):
         rel = str(p.relative_to(PKG))
+        if rel in KERNEL_MODULES:
+            continue
         text = p.read_text()
-        if rel not in KERNEL_MODULES and len(text.splitlines()) > 420 and rel not in OVER_LIMIT:
-            too_long.append(rel)
-        for node in ast.walk(ast.parse(text)):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and rel not in KERNEL_MODULES:
+        tree = ast.parse(text)
+        first = tree.body[0] if tree.body else None
+        doc = (first.end_lineno - first.lineno + 1 if isinstance(first, ast.Expr)
+               and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str) else 0)
+        if len(text.splitlines()) - doc > MAX_MODULE_LINES:
+            too_long.append(f"{rel}: {len(text.splitlines()) - doc} lines")
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 jitted = any(re.search(r"jit", ast.unparse(d)) for d in node.decorator_list)
-                if not jitted and node.end_lineno - node.lineno + 1 > 85 and node.name not in LONG_FUNCTIONS:
-                    long_functions.append(f"{rel}:{node.name}")
+                if not jitted and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
+                    long_functions.append(f"{rel}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
     assert too_long == [] and long_functions == [], (too_long, long_functions)

@@ -144,7 +144,7 @@ def test_arc_between_antipodes_is_180_degrees():
     """The haversine of two antipodes rounds to 1 + 2⁻⁵² at many latitudes (71 of 2001 from −89°
     to 89°; never more, and its square root rounds to 1): the arc is 180° (within the
     haversine's 2e-6° conditioning there), not NaN — a global 2 × 2 grid's diagonal is one."""
-    from geoillum.pipeline.job import _arc_deg
+    from geoillum.pipeline.prepare import _arc_deg
 
     lat = np.linspace(-89.0, 89.0, 2001)
     arc = _arc_deg(lat, 0.0, -lat, 180.0)

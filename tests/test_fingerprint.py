@@ -15,7 +15,7 @@ import types
 import pytest
 
 from badfiles import make_dem, write_cfg
-from geoillum.pipeline import job
+from geoillum.pipeline import job, parts
 from geoillum.config import json_schema, load_config, validate_mapping
 
 BASE = {"dem": "builtin:jacksboro", "times": ["2026-06-21T10:00:00Z"], "scene": {"preset": "undeger2009"},
@@ -197,7 +197,7 @@ def test_what_decides_an_output_byte_outside_the_config_changes_the_fingerprint(
     if what == "shape":
         dem = types.SimpleNamespace(shape=(24, 25))
     elif what == "version":
-        monkeypatch.setattr(job, "__version__", job.__version__ + ".post1")
+        monkeypatch.setattr(parts, "__version__", parts.__version__ + ".post1")  # (the fingerprint's module)
     elif what == "config file":
         cfg = load_config(write_cfg(tmp_path, name="copy.yaml"))  # the same text, another file
     else:

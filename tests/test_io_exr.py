@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from geoillum.errors import InputError, OutputError
-from geoillum.io import exr
+from geoillum.io import exr, exr_assemble
 from geoillum.io.atomic import atomic_path
 from geoillum.io.exr import ExrStackWriter, Georef, NightSummary, open_stack, write_part_file
 
@@ -212,7 +212,7 @@ def test_assembly_copies_compressed_chunks_and_equals_reencoding(tmp_path, geore
     w, _ = _write_stack(tmp_path / "parts" / "alps.exr", georef, stack_inputs, layout="per-timestep")
     parts = [w._parts[n] for n in w.ordered_parts()]
     raw = exr.assemble_multipart(tmp_path / "raw.exr", parts)
-    assert exr.assemble_raw(tmp_path / "direct.exr", parts, w.ordered_parts())  # these parts go the raw way
+    assert exr_assemble.assemble_raw(tmp_path / "direct.exr", parts, w.ordered_parts())  # these parts go the raw way
     assert (tmp_path / "direct.exr").read_bytes() == raw.read_bytes()
     assert raw.read_bytes()[8:].count(b"geoillum-double-placeholder") == 0
     chunks = {p.name: p.read_bytes() for p in parts}  # every compressed chunk appears verbatim
@@ -221,7 +221,7 @@ def test_assembly_copies_compressed_chunks_and_equals_reencoding(tmp_path, geore
         tail = blob[-64:]  # the end of the last chunk of each part file
         assert tail in body, name
     calls = []
-    monkeypatch.setattr(exr, "assemble_raw", lambda *a: calls.append(a) or False)  # force the OIIO path
+    monkeypatch.setattr(exr_assemble, "assemble_raw", lambda *a: calls.append(a) or False)  # force the OIIO path
     oiio_path = exr.assemble_multipart(tmp_path / "oiio.exr", parts)
     assert len(calls) == 1
     a, b = OpenEXR.File(str(raw)), OpenEXR.File(str(oiio_path))

@@ -113,7 +113,7 @@ def test_the_rows_of_the_sun_table_are_joined_by_a_smoothstep():
         assert abs(step) > 1e-4, node  # every join moves something (else this test would be empty)
 
         def shift(h):
-            return float(usno._joined_log_polynomial(rows, np.float64(h), w)) - _row(lower, h)
+            return float(usno.joined_log_polynomial(rows, np.float64(h), w)) - _row(lower, h)
 
         assert shift(node - w / 2.0) == pytest.approx(step / 2.0, rel=1e-9, abs=1e-15), node
         assert shift(node - w / 4.0) == pytest.approx(step * (3 * 0.75 ** 2 - 2 * 0.75 ** 3), rel=1e-9), node

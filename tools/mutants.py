@@ -115,8 +115,10 @@ RAY_MARCH_LOW_SUN = [f"tests/test_shadows.py::test_sweep_matches_ray_march_real_
                      for alt in ("2.0", "5.0") for dem in ("N46E008.tif", "S33W071.tif")]
 
 #: job.py: only its header / resume / fingerprint / planning helpers (the rest is I/O wiring)
-JOB_FUNCTIONS = ["fingerprint", "_up_to_date", "complete_channels", "part_attrs", "_layers", "durations_h",
-                 "coarse_grid", "_arc_deg", "plan_run"]
+JOB_FUNCTIONS = {"geoillum/pipeline/job.py": ["durations_h", "plan_run"],
+                 "geoillum/pipeline/parts.py": ["fingerprint", "stack_up_to_date", "complete_channels", "part_attrs",
+                                                "written_layers"],
+                 "geoillum/pipeline/prepare.py": ["coarse_grid", "_arc_deg"]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,8 +172,8 @@ GROUPS: dict[str, Group] = {
     "engine": _g(["geoillum/pipeline/engine.py"], T_RASTER + T_JOB + ["tests/test_luminance_albedo.py", "tests/test_engine_rules.py",
                                                            "tests/test_engine_edges.py"],
                  deselect=RASTER_PROPERTIES, exclude=PRESENTATION),
-    "job": _g(["geoillum/pipeline/job.py"], T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
-              {"geoillum/pipeline/job.py": JOB_FUNCTIONS}),
+    "job": _g(list(JOB_FUNCTIONS), T_JOB + ["tests/test_fingerprint.py", "tests/test_coarse_grid.py", "tests/test_accuracy.py"],
+              JOB_FUNCTIONS),
     # terrain/ in three groups, so that each module's survivors run only its own direct tests
     # (cell_geometry is reached by the ray-march tests too, a minute or two per survivor)
     "geometry": _g(["geoillum/terrain/geometry.py"],

@@ -191,6 +191,62 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
     -------
     pathlib.Path — the PNG written.
     """
+    elev, lux, x, y = _checked_inputs(elevation_m, lux, x, y, vertical_exaggeration, lux_floor)
+    width, height = (int(v) for v in window_size)
+    if width < 64 or height < 64:
+        raise InputError(f"window_size must be at least (64, 64) pixels, got {window_size!r}")
+    valid = np.isfinite(elev)
+    # -- decimate
+    s = stride_for(*elev.shape, max_cells)
+    if s > 1:
+        elev, lux, x, y, valid = elev[::s, ::s], lux[::s, ::s], x[::s], y[::s], valid[::s, ::s]
+    east, north = _local_metres(x, y, crs_is_geographic, lat0_deg)
+    zmin = float(np.nanmin(elev))
+    zdisp = np.where(valid, elev - zmin, 0.0) * float(vertical_exaggeration)
+    scal = log_lux(lux, lux_floor=lux_floor)
+    lo, hi = auto_clim(scal) if clim is None else (float(clim[0]), float(clim[1]))
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise InputError(f"clim must be two finite numbers lo < hi (log10 lux), got {clim!r}")
+
+    import pyvista as pv
+
+    grid = _surface_mesh(east, north, zdisp, scal, valid)
+    extent = float(max(np.ptp(east), np.ptp(north), 1.0))
+    zmax = float(zdisp[valid].max())
+    font = ttf_font_path()
+    f = min(width / 1280.0, height / 960.0) ** 0.6  # text scales (gently) with the picture
+
+    def fs(points: float) -> int:
+        return max(6, int(round(points * f)))
+
+    title = str(title).replace("|", "\u00b7")  # VTK's text renderer drops "|" in any font
+    # shrink a long title to fit the width (DejaVu Sans: about 1.3 px per point per glyph)
+    title_fs = max(6, min(fs(14), int(0.96 * width / (1.3 * max(len(title), 1)))))
+    p = pv.Plotter(off_screen=True, window_size=(width, height))
+    try:
+        p.set_background(BACKGROUND[0], top=BACKGROUND[1])
+        p.add_mesh(grid, scalars="log_lux", cmap=CMAP, clim=(lo, hi), nan_color=NAN_COLOR,
+                   smooth_shading=True, ambient=0.35, diffuse=0.75, specular=0.0,
+                   show_scalar_bar=False)
+        _colour_bar(p, lo, hi, width, height, fs, font)
+        notes = _draw_sources(p, (("Sun", sun_enu, SUN_COLOR), ("Moon", moon_enu, MOON_COLOR)),
+                              np.array([0.0, 0.0, zmax + 0.02 * extent]), extent, fs, font)
+        if notes:  # upper left, under the title
+            p.add_text("\n".join(notes), font_size=fs(11), color=BELOW_COLOR, font_file=font,
+                       position=(int(12 * f), int(height - (56 + 22 * len(notes)) * f)))
+        p.add_text(title, position="upper_edge", font_size=title_fs, color=TEXT_COLOR, font_file=font)
+        scale_note = f"1:{s} decimated, " if s > 1 else ""
+        p.add_text(f"{scale_note}vertical x{vertical_exaggeration:g}", position="lower_right",
+                   font_size=fs(9), color="#e8ecf2", font_file=font)
+        _place_camera(p, extent, zmax)
+        img = p.screenshot(return_img=True, transparent_background=False)
+    finally:
+        p.close()
+    return _save_png(img, path, owner)
+
+
+def _checked_inputs(elevation_m, lux, x, y, vertical_exaggeration, lux_floor):
+    """The arrays of :func:`render_preview` as float64, or an InputError naming the argument."""
     elev = np.asarray(elevation_m, dtype=np.float64)
     lux = np.asarray(lux, dtype=np.float64)
     x = np.asarray(x, dtype=np.float64).ravel()
@@ -209,19 +265,13 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
         raise InputError(f"vertical_exaggeration must be > 0, got {vertical_exaggeration!r}")
     if not (lux_floor > 0):
         raise InputError(f"lux_floor must be > 0 lux, got {lux_floor!r}")
-    width, height = (int(v) for v in window_size)
-    if width < 64 or height < 64:
-        raise InputError(f"window_size must be at least (64, 64) pixels, got {window_size!r}")
-    valid = np.isfinite(elev)
-    if not valid.any():
+    if not np.isfinite(elev).any():
         raise InputError("elevation_m is all nodata (NaN); nothing to preview")
+    return elev, lux, x, y
 
-    # -- decimate
-    s = stride_for(ny, nx, max_cells)
-    if s > 1:
-        elev, lux, x, y, valid = elev[::s, ::s], lux[::s, ::s], x[::s], y[::s], valid[::s, ::s]
 
-    # -- local metres, centred on the grid
+def _local_metres(x, y, crs_is_geographic, lat0_deg):
+    """Cell-centre east/north offsets from the grid's centre [m]."""
     if crs_is_geographic:
         lon0 = 0.5 * (x.min() + x.max())
         latc = 0.5 * (y.min() + y.max())
@@ -230,13 +280,11 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
     else:
         east = x - 0.5 * (x.min() + x.max())
         north = y - 0.5 * (y.min() + y.max())
-    zmin = float(np.nanmin(elev))
-    zdisp = np.where(valid, elev - zmin, 0.0) * float(vertical_exaggeration)
-    scal = log_lux(lux, lux_floor=lux_floor)
-    lo, hi = auto_clim(scal) if clim is None else (float(clim[0]), float(clim[1]))
-    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
-        raise InputError(f"clim must be two finite numbers lo < hi (log10 lux), got {clim!r}")
+    return east, north
 
+
+def _surface_mesh(east, north, zdisp, scal, valid):
+    """The terrain surface with ``log_lux`` per point; cells with a nodata corner dropped."""
     import pyvista as pv
 
     ee, nn = np.meshgrid(east, north)  # (ny, nx), indexing xy
@@ -250,88 +298,64 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
         grid.cell_data["keep"] = (cvalid > 0.999).astype(np.uint8)
         grid = grid.extract_cells(np.flatnonzero(grid.cell_data["keep"]))
     try:
-        grid = grid.extract_surface(pass_pointid=False, pass_cellid=False, algorithm="geometry")
+        return grid.extract_surface(pass_pointid=False, pass_cellid=False, algorithm="geometry")
     except TypeError:  # pyvista < 0.47 has no `algorithm`
-        grid = grid.extract_surface(pass_pointid=False, pass_cellid=False)
+        return grid.extract_surface(pass_pointid=False, pass_cellid=False)
 
-    extent = float(max(np.ptp(east), np.ptp(north), 1.0))
-    zmax = float(zdisp[valid].max())
 
-    font = ttf_font_path()
-    f = min(width / 1280.0, height / 960.0) ** 0.6  # text scales (gently) with the picture
+def _colour_bar(p, lo, hi, width, height, fs, font):
+    """The one colour scale, log10 lux; its title drawn as separate text in a font that has "["."""
+    span = hi - lo
+    if abs(span - round(span)) < 1e-9 and abs(lo - round(lo)) < 1e-9 and 1 <= span <= 10:
+        n_labels, fmt = int(round(span)) + 1, "%.0f"  # one tick per decade
+    else:
+        n_labels, fmt = 6, "%.1f"
+    p.add_scalar_bar(title="", vertical=True, n_labels=n_labels, fmt=fmt,
+                     position_x=0.885, position_y=0.16, width=0.05, height=0.62,
+                     label_font_size=max(8, fs(16)), color=TEXT_COLOR, bold=False)
+    cb = p.add_text(COLORBAR_TITLE, position=(width - 14, int(0.80 * height)),
+                    font_size=fs(11), color=TEXT_COLOR, font_file=font)
+    cb.GetTextProperty().SetJustificationToRight()
 
-    def fs(points: float) -> int:
-        return max(6, int(round(points * f)))
 
-    title = str(title).replace("|", "\u00b7")  # VTK's text renderer drops "|" in any font
-    # shrink a long title to fit the width (DejaVu Sans: about 1.3 px per point per glyph)
-    title_fs = max(6, min(fs(14), int(0.96 * width / (1.3 * max(len(title), 1)))))
-    p = pv.Plotter(off_screen=True, window_size=(width, height))
-    try:
-        p.set_background(BACKGROUND[0], top=BACKGROUND[1])
-        p.add_mesh(grid, scalars="log_lux", cmap=CMAP, clim=(lo, hi), nan_color=NAN_COLOR,
-                   smooth_shading=True, ambient=0.35, diffuse=0.75, specular=0.0,
-                   show_scalar_bar=False)
-        # the colour bar title is drawn as separate text, in a font that has "["
-        span = hi - lo
-        if abs(span - round(span)) < 1e-9 and abs(lo - round(lo)) < 1e-9 and 1 <= span <= 10:
-            n_labels, fmt = int(round(span)) + 1, "%.0f"  # one tick per decade
-        else:
-            n_labels, fmt = 6, "%.1f"
-        p.add_scalar_bar(title="", vertical=True, n_labels=n_labels, fmt=fmt,
-                         position_x=0.885, position_y=0.16, width=0.05, height=0.62,
-                         label_font_size=max(8, fs(16)), color=TEXT_COLOR, bold=False)
-        cb = p.add_text(COLORBAR_TITLE, position=(width - 14, int(0.80 * height)),
-                        font_size=fs(11), color=TEXT_COLOR, font_file=font)
-        cb.GetTextProperty().SetJustificationToRight()
-        # -- sources
-        start = np.array([0.0, 0.0, zmax + 0.02 * extent])
-        notes = []
-        for name, enu, color in (("Sun", sun_enu, SUN_COLOR), ("Moon", moon_enu, MOON_COLOR)):
-            if enu is None:
-                continue
-            alt = _source_name_alt(enu)
-            if alt <= 0.0:
-                notes.append(f"{name} below the horizon (altitude {alt:+.1f}°)")
-                continue
-            d = np.asarray(enu, dtype=np.float64)
-            d = d / np.linalg.norm(d)
-            length = 0.32 * extent
-            arrow = pv.Arrow(start=start, direction=d, scale=length, tip_length=0.18,
-                             tip_radius=0.05, shaft_radius=0.018, tip_resolution=24,
-                             shaft_resolution=24)
-            p.add_mesh(arrow, color=color, ambient=0.45, diffuse=0.6, specular=0.2)
-            tip = start + d * length * 1.04
-            p.add_point_labels(tip[None, :], [f"{name}  {alt:.1f}°"], font_size=fs(20),
-                               font_file=font,
-                               text_color=color, shape_color="#1d2330", shape_opacity=0.6,
-                               show_points=False, always_visible=True, bold=True)
-        if notes:  # upper left, under the title
-            p.add_text("\n".join(notes), font_size=fs(11), color=BELOW_COLOR, font_file=font,
-                       position=(int(12 * f), int(height - (56 + 22 * len(notes)) * f)))
-        p.add_text(title, position="upper_edge", font_size=title_fs,
-                   color=TEXT_COLOR, font_file=font)
-        if s > 1:
-            p.add_text(f"1:{s} decimated, vertical x{vertical_exaggeration:g}",
-                       position="lower_right", font_size=fs(9), color="#e8ecf2", font_file=font)
-        else:
-            p.add_text(f"vertical x{vertical_exaggeration:g}", position="lower_right",
-                       font_size=fs(9), color="#e8ecf2", font_file=font)
+def _draw_sources(p, sources, start, extent, fs, font) -> list:
+    """An arrow toward each source above the horizon; a note for each below it (returned)."""
+    import pyvista as pv
 
-        # -- camera: from the south-south-west, looking down ~40 deg; the picture centre is
-        # shifted left so the colour bar does not cover the terrain
-        focal = np.array([0.0, 0.0, 0.5 * zmax])
-        az, el = math.radians(CAMERA_AZIMUTH_DEG), math.radians(CAMERA_ELEVATION_DEG)
-        pos = focal + 2.0 * extent * np.array([math.cos(el) * math.sin(az),
-                                               math.cos(el) * math.cos(az), math.sin(el)])
-        # view-up: the zenith, or (looking almost straight down) away from the camera
-        up = (0.0, 0.0, 1.0) if el < math.radians(80.0) else (-math.sin(az), -math.cos(az), 0.0)
-        p.camera_position = [tuple(pos), tuple(focal), up]
-        p.reset_camera()
-        p.camera.zoom(CAMERA_ZOOM)
-        p.camera.SetWindowCenter(0.12, -0.15)
-        p.reset_camera_clipping_range()
-        img = p.screenshot(return_img=True, transparent_background=False)
-    finally:
-        p.close()
-    return _save_png(img, path, owner)
+    notes = []
+    for name, enu, color in sources:
+        if enu is None:
+            continue
+        alt = _source_name_alt(enu)
+        if alt <= 0.0:
+            notes.append(f"{name} below the horizon (altitude {alt:+.1f}°)")
+            continue
+        d = np.asarray(enu, dtype=np.float64)
+        d = d / np.linalg.norm(d)
+        length = 0.32 * extent
+        arrow = pv.Arrow(start=start, direction=d, scale=length, tip_length=0.18,
+                         tip_radius=0.05, shaft_radius=0.018, tip_resolution=24,
+                         shaft_resolution=24)
+        p.add_mesh(arrow, color=color, ambient=0.45, diffuse=0.6, specular=0.2)
+        tip = start + d * length * 1.04
+        p.add_point_labels(tip[None, :], [f"{name}  {alt:.1f}°"], font_size=fs(20),
+                           font_file=font,
+                           text_color=color, shape_color="#1d2330", shape_opacity=0.6,
+                           show_points=False, always_visible=True, bold=True)
+    return notes
+
+
+def _place_camera(p, extent, zmax):
+    """From the south-south-west, looking down ~40°; the picture centre shifted left so that the
+    colour bar does not cover the terrain."""
+    focal = np.array([0.0, 0.0, 0.5 * zmax])
+    az, el = math.radians(CAMERA_AZIMUTH_DEG), math.radians(CAMERA_ELEVATION_DEG)
+    pos = focal + 2.0 * extent * np.array([math.cos(el) * math.sin(az),
+                                           math.cos(el) * math.cos(az), math.sin(el)])
+    # view-up: the zenith, or (looking almost straight down) away from the camera
+    up = (0.0, 0.0, 1.0) if el < math.radians(80.0) else (-math.sin(az), -math.cos(az), 0.0)
+    p.camera_position = [tuple(pos), tuple(focal), up]
+    p.reset_camera()
+    p.camera.zoom(CAMERA_ZOOM)
+    p.camera.SetWindowCenter(0.12, -0.15)
+    p.reset_camera_clipping_range()

@@ -146,35 +146,8 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
     rendered) the contact sheet ``<stem>_contact_sheet.png``, then the GIF if asked for.
     One colour range (log10 lux) is shared by all frames so they compare.
     """
-    import xarray as xr
-
-    if isinstance(stack, xr.Dataset):
-        ds = stack
-        stem = str(ds.attrs.get("name") or "stack")
-        if out_dir is None:
-            raise InputError("out_dir is required when preview_stack is given a Dataset")
-    else:
-        from .. import open_stack
-
-        spath = pathlib.Path(stack)
-        ds = open_stack(spath)  # a file, a folder or a glob; raises InputError when missing
-        stem = spath.name[: -len(spath.suffix)] if spath.suffix else spath.name
-        base = spath.parent
-        if any(c in spath.name for c in "*?["):  # a glob of per-timestep files
-            stem = spath.parent.name or "stack"
-            base = spath.parent.parent
-        if out_dir is None:
-            out_dir = base / f"{stem}_previews"
-    out_dir = pathlib.Path(out_dir)
-
-    if lux_var not in ds.variables:
-        have = sorted(str(v) for v in ds.data_vars)
-        raise InputError(f"stack has no {lux_var!r} variable to preview; it has: {have}")
-    if "elevation" not in ds.variables:
-        raise InputError("stack has no 'elevation' variable; previews need the terrain "
-                         "(rerun with the elevation channel written)")
-    if "time" not in ds[lux_var].dims:
-        raise InputError(f"{lux_var!r} has no 'time' dimension (dims {ds[lux_var].dims!r})")
+    ds, stem, out_dir = _open_for_previews(stack, out_dir)
+    _check_preview_variables(ds, lux_var)
     st = np.asarray(ds["time"].values)
     idx = select_times(st, times)
     geo, lat0 = _crs_info(ds)
@@ -182,46 +155,30 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
     x = np.asarray(ds["x"].values, dtype=np.float64)
     y = np.asarray(ds["y"].values, dtype=np.float64)
 
-    ny, nx = elev.shape
-
     def frame(i, step=1):
         sl = slice(None, None, step)
         return np.asarray(ds[lux_var].isel(time=i, y=sl, x=sl).transpose("y", "x").values,
                           dtype=np.float64)
 
-    # one colour range for all frames (pass 1, on the decimated grid that is drawn), then
-    # render one frame at a time (pass 2), so memory holds one frame, not the run
-    s = stride_for(ny, nx, max_cells)
-    ok = np.isfinite(elev[::s, ::s])
-    lo, hi = np.inf, -np.inf
-    for i in idx:
-        v = log_lux(frame(i, s)[ok])
-        v = v[np.isfinite(v)]
-        if v.size:
-            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
-    lo, hi = auto_clim(np.array([lo, hi]) if np.isfinite([lo, hi]).all() else np.array([]))
-
+    lo, hi = _shared_clim(frame, idx, elev, stride_for(*elev.shape, max_cells))
     _check_picture_paths(out_dir, stem, [_fmt_time(st[i]) for i in idx], gif, stack=stack)
     pngs, labels = [], []
     for i in idx:
-        lux = frame(i)
-        t = st[i]
         sun_alt, sun_az = _coord_at(ds, "sun_altitude_deg", i), _coord_at(ds, "sun_azimuth_deg", i)
         moon_alt = _coord_at(ds, "moon_altitude_deg", i)
         moon_az = _coord_at(ds, "moon_azimuth_deg", i)
-        tstr = _fmt_time(t)
+        tstr = _fmt_time(st[i])
         parts = [f"{stem}   {tstr[:-4].replace('T', ' ')} UTC"]
         if sun_alt is not None:
             parts.append(f"Sun alt {sun_alt:+.1f}°")
         if moon_alt is not None:
             parts.append(f"Moon alt {moon_alt:+.1f}°")
-        title = "  \u00b7  ".join(parts)
-        fname = _png_name(stem, tstr)
         pngs.append(render_preview(
-            elev, lux, x=x, y=y, crs_is_geographic=geo, lat0_deg=lat0,
+            elev, frame(i), x=x, y=y, crs_is_geographic=geo, lat0_deg=lat0,
             sun_enu=enu_from_altaz(sun_alt, sun_az), moon_enu=enu_from_altaz(moon_alt, moon_az),
-            title=title, path=out_dir / fname, vertical_exaggeration=vertical_exaggeration,
-            window_size=window_size, max_cells=max_cells, clim=(lo, hi)))
+            title="  \u00b7  ".join(parts), path=out_dir / _png_name(stem, tstr),
+            vertical_exaggeration=vertical_exaggeration, window_size=window_size, max_cells=max_cells,
+            clim=(lo, hi)))
         labels.append(tstr)
     out = list(pngs)
     if len(pngs) > 1:
@@ -231,6 +188,50 @@ def preview_stack(stack, out_dir=None, *, times=None, vertical_exaggeration: flo
             out.append(animated_gif(pngs, out_dir / f"{stem}_animation.gif", fps=2,
                                     scale=sheet_scale))
     return out
+
+
+def _open_for_previews(stack, out_dir):
+    """(Dataset, stem, picture folder) of a stack path or Dataset."""
+    import xarray as xr
+
+    if isinstance(stack, xr.Dataset):
+        if out_dir is None:
+            raise InputError("out_dir is required when preview_stack is given a Dataset")
+        return stack, str(stack.attrs.get("name") or "stack"), pathlib.Path(out_dir)
+    from .. import open_stack  # (the public API: what a user, or a test, may replace)
+
+    spath = pathlib.Path(stack)
+    ds = open_stack(spath)  # a file, a folder or a glob; raises InputError when missing
+    stem = spath.name[: -len(spath.suffix)] if spath.suffix else spath.name
+    base = spath.parent
+    if any(c in spath.name for c in "*?["):  # a glob of per-timestep files
+        stem = spath.parent.name or "stack"
+        base = spath.parent.parent
+    return ds, stem, pathlib.Path(out_dir if out_dir is not None else base / f"{stem}_previews")
+
+
+def _check_preview_variables(ds, lux_var):
+    if lux_var not in ds.variables:
+        have = sorted(str(v) for v in ds.data_vars)
+        raise InputError(f"stack has no {lux_var!r} variable to preview; it has: {have}")
+    if "elevation" not in ds.variables:
+        raise InputError("stack has no 'elevation' variable; previews need the terrain "
+                         "(rerun with the elevation channel written)")
+    if "time" not in ds[lux_var].dims:
+        raise InputError(f"{lux_var!r} has no 'time' dimension (dims {ds[lux_var].dims!r})")
+
+
+def _shared_clim(frame, idx, elev, s):
+    """One colour range for all frames, on the decimated grid that is drawn (one frame in
+    memory at a time) [log10 lux]."""
+    ok = np.isfinite(elev[::s, ::s])
+    lo, hi = np.inf, -np.inf
+    for i in idx:
+        v = log_lux(frame(i, s)[ok])
+        v = v[np.isfinite(v)]
+        if v.size:
+            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+    return auto_clim(np.array([lo, hi]) if np.isfinite([lo, hi]).all() else np.array([]))
 
 
 def _png_name(stem: str, tstr: str) -> str:

@@ -84,12 +84,45 @@ def open_stack(path) -> "xarray.Dataset":  # noqa: F821
     """
     import xarray as xr
 
-    files = _resolve_files(path)
-    parts = []  # (name, file, index, header)
+    parts = _stack_parts(_resolve_files(path))
+    georef = _common_georef(parts)
+    timed = sorted(((time_from_part_name(n), n, f, i, h) for n, f, i, h in parts if time_from_part_name(n) is not None),
+                   key=lambda r: r[0])
+    times = np.array([t for t, *_ in timed], dtype="datetime64[ns]")
+    data_vars: dict[str, tuple] = {}
+    tcoords: dict[str, np.ndarray] = {}
+    attrs: dict[str, object] = {}
+    _read_timesteps(timed, georef, data_vars, tcoords, attrs)
+    _read_other_parts(parts, data_vars, attrs)
+    coords = {
+        "time": ("time", times),
+        "y": ("y", georef.y_coords()),
+        "x": ("x", georef.x_coords()),
+        "spatial_ref": ((), np.int32(0), {"crs_wkt": georef.crs_wkt, "spatial_ref": georef.crs_wkt,
+                                           "GeoTransform": georef.gdal_geotransform_str()}),
+    }
+    for k2, arr in tcoords.items():
+        coords[k2] = ("time", arr)
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    ds.attrs["source"] = ", ".join(sorted({str(f) for _, f, _, _ in parts}))
+    return ds
+
+
+NUMERIC = ("int", "float", "double")  #: EXR attribute types read as numbers
+
+
+def _stack_parts(files) -> list:
+    """(name, file, index, header) of every part of the stack's files."""
+    parts = []
     for f in files:
         for i, h in enumerate(read_header_attrs(f)):
             name = h[PART_ATTR].value if PART_ATTR in h else (h["name"].value if "name" in h else f.stem)
             parts.append((name, f, i, h))
+    return parts
+
+
+def _common_georef(parts) -> Georef:
+    """The one grid of every part (InputError naming a part on another grid or a name twice)."""
     georef = None
     for name, f, _, h in parts:
         if "gdal:geoTransform" not in h or "gdal:crsWkt" not in h:
@@ -108,22 +141,19 @@ def open_stack(path) -> "xarray.Dataset":  # noqa: F821
         if name in seen:
             raise InputError(f"part {name!r} appears twice ({str(seen[name])!r} and {str(f)!r}): keep one")
         seen[name] = f
+    return georef
 
-    timed = sorted(((time_from_part_name(n), n, f, i, h) for n, f, i, h in parts if time_from_part_name(n) is not None),
-                   key=lambda r: r[0])
-    times = np.array([t for t, *_ in timed], dtype="datetime64[ns]")
+
+def _channel_names(h):
+    return [c for c, _ in h["channels"].value]
+
+
+def _read_timesteps(timed, georef, data_vars, tcoords, attrs):
+    """Timestep channels into ``(time, y, x)`` variables, numeric attributes into ``(time,)``
+    coordinates, string attributes into ``attrs``."""
     ny, nx = georef.height, georef.width
-    data_vars: dict[str, tuple] = {}
-    tcoords: dict[str, np.ndarray] = {}
-    attrs: dict[str, object] = {}
-    numeric = ("int", "float", "double")
-
-    def channel_names(h):
-        return [c for c, _ in h["channels"].value]
-
     for k, (_, name, f, i, h) in enumerate(timed):
-        chans = channel_names(h)
-        got, pixels = _read_part_pixels(f, i, len(chans))
+        got, pixels = _read_part_pixels(f, i, len(_channel_names(h)))
         for j, ch in enumerate(got):
             if ch not in data_vars:
                 data_vars[ch] = (("time", "y", "x"), np.full((len(timed), ny, nx), np.nan, np.float32),
@@ -131,20 +161,22 @@ def open_stack(path) -> "xarray.Dataset":  # noqa: F821
             data_vars[ch][1][k] = pixels[:, :, j]
         del pixels
         for an, a in h.items():
-            if an.startswith("geoillum:") and a.type in numeric:
+            if an.startswith("geoillum:") and a.type in NUMERIC:
                 key = _short(an)
                 arr = tcoords.setdefault(key, np.full(len(timed), np.nan))
                 arr[k] = a.value
             elif an.startswith("geoillum:") and a.type == "string" and an not in (PART_ATTR, "geoillum:time"):
                 attrs.setdefault(_short(an), a.value)
 
+
+def _read_other_parts(parts, data_vars, attrs):
+    """The terrain part's channels as ``(y, x)`` variables, other parts' as ``"{part}.{channel}"``."""
     for name, f, i, h in parts:
         if time_from_part_name(name) is not None:
             continue
-        chans = channel_names(h)
-        got, pixels = _read_part_pixels(f, i, len(chans))
+        got, pixels = _read_part_pixels(f, i, len(_channel_names(h)))
         part_attrs = {_short(an): a.value for an, a in h.items()
-                      if an.startswith("geoillum:") and an != PART_ATTR and a.type in numeric + ("string",)}
+                      if an.startswith("geoillum:") and an != PART_ATTR and a.type in NUMERIC + ("string",)}
         for j, ch in enumerate(got):
             var = ch if name == TERRAIN_PART else f"{name}.{ch}"
             if var in data_vars:
@@ -161,16 +193,3 @@ def open_stack(path) -> "xarray.Dataset":  # noqa: F821
             for k2, v in part_attrs.items():
                 if isinstance(v, str) and k2 in ("scene", "version"):
                     attrs.setdefault(k2, v)
-
-    coords = {
-        "time": ("time", times),
-        "y": ("y", georef.y_coords()),
-        "x": ("x", georef.x_coords()),
-        "spatial_ref": ((), np.int32(0), {"crs_wkt": georef.crs_wkt, "spatial_ref": georef.crs_wkt,
-                                           "GeoTransform": georef.gdal_geotransform_str()}),
-    }
-    for k2, arr in tcoords.items():
-        coords[k2] = ("time", arr)
-    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
-    ds.attrs["source"] = ", ".join(sorted({str(f) for _, f, _, _ in parts}))
-    return ds

@@ -82,6 +82,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .urban2013 import (MOON_LOG_POLYNOMIALS, SUN_LOG_POLYNOMIALS, TWILIGHT_JOIN_DEG,  # noqa: F401  (re-exported)
+                        URBAN2013_NIGHT_LUX, URBAN2013_REFERENCE_PARALLAX_DEG, URBAN2013_TWILIGHT_END_DEG,
+                        joined_log_polynomial, log_polynomial, smoothstep)
 
 __all__ = [
     "SUN_MODELS",
@@ -191,70 +194,9 @@ def _sky_fraction(h_deg):
 
 
 
-# ---------------------------------------------------------------------------- urban2013 tables
-# Ground-illumination polynomials: log10 E[lux] = L0 + L1 x + L2 x² + L3 x³, x = h / 90°, h the
-# Sun's / Moon's altitude [deg].  Explanatory Supplement to the Astronomical Almanac, 3rd ed.
-# (Urban & Seidelmann 2013), pp. 518 ff.; the same table is Vallado, Fundamentals of
-# Astrodynamics and Applications (2022), Table 5-1, p. 317.  Rows: (low, high, L0, L1, L2, L3,
-# stated max error [dex]).
-SUN_LOG_POLYNOMIALS = (
-    (20.0, 90.0, 3.74, 3.97, -4.07, 1.47, 0.02),
-    (5.0, 20.0, 3.05, 13.28, -45.98, 64.33, 0.02),
-    (-0.8, 5.0, 2.88, 22.26, -207.64, 1034.30, 0.02),
-    (-5.0, -0.8, 2.88, 21.81, -258.11, -858.36, 0.02),
-    (-12.0, -5.0, 2.70, 12.17, -431.69, -1899.83, 0.01),
-    (-18.0, -12.0, 13.84, 262.72, 1447.42, 2797.93, 0.01),
-)
-MOON_LOG_POLYNOMIALS = (
-    (20.0, 90.0, -1.95, 4.06, -4.24, 1.56, 0.02),
-    (5.0, 20.0, -2.58, 12.58, -42.58, 59.06, 0.03),
-    (-0.8, 5.0, -2.79, 24.27, -252.95, 1321.29, 0.03),
-)
-URBAN2013_REFERENCE_PARALLAX_DEG = 0.951  #: lunar horizontal parallax of the Moon table [deg]
 EARTH_EQUATORIAL_RADIUS_KM = 6378.14  #: for the parallax from distance_km [km]
 SUN_MODELS = ("janiczek1987", "urban2013")  #: valid ``model=`` of the Sun/twilight functions
 MOON_MODELS = ("janiczek1987", "urban2013")  #: valid ``model=`` of moon_horizontal_lux
-
-
-def _log_polynomial(rows, h_deg):
-    """log10 E from the piecewise cubic rows; NaN outside every row (lower bound inclusive)."""
-    x = h_deg / 90.0
-    out = np.full(np.shape(h_deg), np.nan)
-    for lo, hi, c0, c1, c2, c3, _err in rows:
-        inside = (h_deg >= lo) & (h_deg <= hi) & np.isnan(out)
-        out = np.where(inside, c0 + x * (c1 + x * (c2 + x * c3)), out)
-    return out
-
-
-def _row_at(row, h_deg):
-    c0, c1, c2, c3 = row[2:6]
-    x = h_deg / 90.0
-    return c0 + x * (c1 + x * (c2 + x * c3))
-
-
-def _smoothstep(t):
-    t = np.clip(t, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-def _joined_log_polynomial(rows, h_deg, width_deg):
-    """:func:`_log_polynomial` with its rows joined: the published rows meet with steps of up to
-    0.0043 dex (−12°); over the last ``width_deg`` below each boundary the lower row is shifted
-    smoothly (a smoothstep, C¹) onto the upper row's value there."""
-    out = _log_polynomial(rows, h_deg)
-    for upper, lower in zip(rows[:-1], rows[1:]):  # rows run from the zenith down: upper[0] == lower[1]
-        node = upper[0]
-        t = (h_deg - (node - width_deg)) / width_deg
-        step = _row_at(upper, node) - _row_at(lower, node)
-        out = np.where((t > 0.0) & (h_deg < node), out + step * _smoothstep(t), out)
-    return out
-
-
-URBAN2013_TWILIGHT_END_DEG = -18.0  #: where the Supplement's Sun table ends: astronomical night [deg]
-#: the table's own value there, 6.45e-4 lux: the moonless night sky (AMS Glossary: astronomical
-#: twilight "decreases from ∼0.008 lux to ∼6 × 10⁻⁴ lux"), not light of the Sun [lux]
-URBAN2013_NIGHT_LUX = float(10.0 ** _row_at(SUN_LOG_POLYNOMIALS[-1], URBAN2013_TWILIGHT_END_DEG))
-TWILIGHT_JOIN_DEG = 0.2  #: width over which the twilight's rows, and the day sky at 0°, are joined [deg]
 
 
 def _check(model, valid):
@@ -308,7 +250,7 @@ def sun_horizontal_lux(altitude_deg, *, cloud_divisor=1.0, model="janiczek1987")
     _check(model, SUN_MODELS)
     h = _altitude(altitude_deg)
     if model == "urban2013":
-        log_e = _log_polynomial(SUN_LOG_POLYNOMIALS, h)
+        log_e = log_polynomial(SUN_LOG_POLYNOMIALS, h)
         e = np.where(np.isnan(log_e), 0.0, 10.0 ** np.where(np.isnan(log_e), 0.0, log_e))
         return np.where(np.isnan(h), np.nan, e) / _divisor(cloud_divisor)
     direct = sun_direct_normal_lux(h, cloud_divisor=cloud_divisor) * np.maximum(np.sin(np.radians(h)), 0.0)
@@ -351,11 +293,11 @@ def twilight_sky_lux(sun_altitude_deg, *, cloud_divisor=1.0, model="janiczek1987
     if model == "urban2013":
         sk = _divisor(cloud_divisor)
         rows = SUN_LOG_POLYNOMIALS
-        log_e = _joined_log_polynomial(rows, h, TWILIGHT_JOIN_DEG)
+        log_e = joined_log_polynomial(rows, h, TWILIGHT_JOIN_DEG)
         # onto the Circular's day sky at 0° (the sky term that takes over above the horizon)
         day = (np.log10(float(sun_sky_horizontal_lux(0.0)) + URBAN2013_NIGHT_LUX)
-               - _log_polynomial(rows, np.float64(0.0)))
-        log_e = log_e + day * _smoothstep((h + TWILIGHT_JOIN_DEG) / TWILIGHT_JOIN_DEG)
+               - log_polynomial(rows, np.float64(0.0)))
+        log_e = log_e + day * smoothstep((h + TWILIGHT_JOIN_DEG) / TWILIGHT_JOIN_DEG)
         inside = (h >= URBAN2013_TWILIGHT_END_DEG) & (h <= 0.0)
         e = 10.0 ** np.where(inside, log_e, 0.0) - URBAN2013_NIGHT_LUX
         return np.where(inside, np.maximum(e, 0.0), np.where(np.isnan(h), np.nan, 0.0)) / sk
@@ -471,7 +413,7 @@ def moon_horizontal_lux(altitude_deg, phase_angle_deg, distance_km=None, *, clou
     if model == "urban2013":
         a = np.mod(np.abs(np.asarray(phase_angle_deg, dtype=np.float64)), 360.0)
         a = np.where(a > 180.0, 360.0 - a, a)
-        log_e = _log_polynomial(MOON_LOG_POLYNOMIALS, h) - 8.68e-3 * a - 2.2e-9 * a**4
+        log_e = log_polynomial(MOON_LOG_POLYNOMIALS, h) - 8.68e-3 * a - 2.2e-9 * a**4
         if distance_km is not None:
             d = np.asarray(distance_km, dtype=np.float64)
             if np.any(~(d > EARTH_EQUATORIAL_RADIUS_KM)):  # the parallax asin(R/d) needs d > R (and NaN is no distance)

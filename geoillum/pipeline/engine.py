@@ -18,7 +18,6 @@ from ..light import surface
 from ..astro.coordinates import enu_array
 from ..astro.ephemeris import Ephemeris, SourceDirection, source_direction
 from . import Pipeline, as_pipeline
-from .effects import full32 as _full32
 from .plan import TimestepPlan
 
 

@@ -6,8 +6,6 @@ resumes where it stopped; the final multipart EXR is assembled (atomically) at t
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import pathlib
 import sys
 import time
@@ -16,16 +14,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import __version__
-from .engine import PreparedTerrain, Stages, coarse_index, light_timestep
+from .engine import PreparedTerrain, Stages, light_timestep
 from ..astro.ephemeris import compute_ephemeris
-from ..errors import DEMError, InputError, OutputError
+from ..errors import InputError, OutputError
 from .plan import RunPlan, make_plan
-from . import as_pipeline
-from ..config.scene import Scene
+from .stages import as_pipeline
 from ..astro.timescale import jd_to_iso
 from ..io import safety
 from ..io.part_names import part_name_for_time
 from ..io.space import needs_space
+from .prepare import coarse_grid, load_dem, prepare_terrain, row_dx_m  # noqa: F401  (the job's API)
+from .parts import (NOT_FINGERPRINTED, complete_channels, fingerprint, part_attrs,  # noqa: F401
+                    stack_up_to_date, written_layers)
 from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
 
 
@@ -63,155 +63,7 @@ class RunSummary:
         return "\n".join(lines)
 
 
-# ------------------------------------------------------------------------------ terrain
-def load_dem(spec, *, crs=None, bbox=None):
-    """Open the DEM of a config: a path, a list of tiles, a glob, or ``builtin:jacksboro``."""
-    from ..terrain.sample import is_builtin, open_builtin
-
-    if is_builtin(spec) or (isinstance(spec, (list, tuple)) and len(spec) == 1 and is_builtin(spec[0])):
-        dem = open_builtin(spec if isinstance(spec, str) else spec[0])
-        if bbox is not None:
-            from ..terrain.readers import crop_bbox
-
-            dem = crop_bbox(dem, bbox)
-        return dem
-    from ..terrain import open_dem
-
-    return open_dem(spec, crs=crs, bbox=bbox)
-
-
-def prepare_terrain(dem, scene, stages: Stages, *, geometry=None, k_norm=1.0) -> PreparedTerrain:
-    """Geometry, normals and (when the scene's terrain plan asks) horizons and sky view of a DEM —
-    once per run.  ``scene``: a Scene or its compiled :class:`~geoillum.pipeline.Pipeline`."""
-    from ..terrain import cell_geometry, normals
-
-    tp = as_pipeline(scene).terrain
-    with stages("terrain.geometry"):
-        geom = geometry if geometry is not None else cell_geometry(dem)
-    with stages("terrain.normals"):
-        nrm = normals(dem, method=tp.normals_method, geometry=geom)
-    elev = np.asarray(dem.values, dtype=np.float32)
-    valid = np.isfinite(elev)
-    if not valid.any():
-        raise DEMError(f"{dem.attrs.get('source', 'DEM')}: every cell is nodata; nothing to light")
-    lat = np.asarray(geom["lat_deg"].values)
-    lon = np.asarray(geom["lon_deg"].values)
-    if int(geom.attrs.get("geographic", 0)):
-        lat, lon = lat[:, :1].copy(), lon[:1, :].copy()  # separable: trig per row / per column
-    dx = np.asarray(geom["dx_m"].values)
-    dy = np.asarray(geom["dy_m"].values)
-    ny, nx = elev.shape
-    conv = np.asarray(geom["convergence_deg"].values)
-    t = PreparedTerrain(
-        elevation_m=elev, valid=valid, lat_deg=lat, lon_deg=lon,
-        normal=tuple(np.asarray(nrm[k].values, dtype=np.float32) for k in ("normal_east", "normal_north", "normal_up")),
-        slope_deg=np.asarray(nrm["slope_deg"].values, dtype=np.float32),
-        aspect_deg=np.asarray(nrm["aspect_deg"].values, dtype=np.float32),
-        centre_lat_deg=float(np.broadcast_to(geom["lat_deg"].values, (ny, nx))[ny // 2, nx // 2]),
-        centre_lon_deg=float(np.broadcast_to(geom["lon_deg"].values, (ny, nx))[ny // 2, nx // 2]),
-        convergence_deg=conv if np.ptp(conv) > 1e-6 else float(conv.flat[0]),
-        dx_m=dx, dy_m=float(np.mean(dy)), k_norm=k_norm,
-    )
-    if tp.horizons:
-        from ..terrain import shadows as sh
-        from .tiling import Window, horizon_angles_blocked
-
-        with stages("terrain.horizons"):
-            # on the global block lattice of geoillum.pipeline.tiling, so that tiled runs are bit-identical
-            t.horizons = horizon_angles_blocked(lambda w: elev[w.slices], elev.shape, Window(0, ny, 0, nx),
-                                                dx_rows_m=row_dx_m(dx, ny), dy_m=t.dy_m,
-                                                n_sectors=tp.sectors, max_distance_m=tp.max_distance_m)
-        if tp.sky_view:
-            with stages("terrain.sky_view"):
-                t.sky_view = sh.sky_view_factor(t.horizons, slope_deg=t.slope_deg, aspect_deg=t.aspect_deg)
-    if tp.shadows:
-        t.dx_m = row_dx_m(dx, ny)
-    return t
-
-
-def row_dx_m(dx, ny):
-    """Per-row east-west spacing for the shadow kernels (mean over a row on projected grids) [m].
-
-    A geographic row whose cell centres lie on a pole has no east-west spacing (its cells are
-    one point); the kernels need one, so it gets the mean width of such a cell over its
-    half-cell cap, a quarter of the next row's spacing (R·Δλ·Δφ/4 against R·Δλ·Δφ).
-    """
-    dx = np.asarray(dx, dtype=np.float64)
-    if dx.ndim == 0:
-        return float(dx)
-    rows = dx if dx.ndim == 1 else dx.mean(axis=1)
-    pole = ~(rows > 0.0)
-    if pole.any() and (~pole).any():
-        rows = np.where(pole, 0.25 * float(np.min(rows[~pole])), rows)
-    return rows
-
-
-def coarse_grid(geom, ny, nx, n=9):
-    """A coarse grid of cell centres and its half-diagonal [deg of arc]: no cell is farther than that
-    from its nearest node (the plan's bound, :func:`geoillum.pipeline.plan.tile_altitude_bounds`).
-
-    The nodes are every ``max(1, (cells − 1) // (n − 1))``-th row and column plus the last
-    (edges included): from ``min(cells, n)`` to ``2n − 2`` a side (every cell while a side has
-    fewer than ``2n − 1`` cells)."""
-    ri, ci = coarse_index(ny, max(1, (ny - 1) // (n - 1))), coarse_index(nx, max(1, (nx - 1) // (n - 1)))
-    lat = np.broadcast_to(geom["lat_deg"].values, (ny, nx))[np.ix_(ri, ci)]
-    lon = np.broadcast_to(geom["lon_deg"].values, (ny, nx))[np.ix_(ri, ci)]
-    half = 0.0
-    if lat.shape[0] > 1 and lat.shape[1] > 1:
-        diag = _arc_deg(lat[:-1, :-1], lon[:-1, :-1], lat[1:, 1:], lon[1:, 1:])
-        anti = _arc_deg(lat[1:, :-1], lon[1:, :-1], lat[:-1, 1:], lon[:-1, 1:])
-        half = 0.5 * float(max(diag.max(), anti.max()))
-    elif lat.size > 1:
-        half = 0.5 * float(_arc_deg(lat.ravel()[:-1], lon.ravel()[:-1], lat.ravel()[1:], lon.ravel()[1:]).max())
-    if int(geom.attrs.get("geographic", 0)) and lat.size > 1:
-        # a lat/lon cell is no parallelogram near a pole: its equatorward row bulges, and a cell
-        # there can lie beyond half the diagonal from every node (9 % on a polar cap).  Bound the
-        # arc to the corner nearest in latitude and in longitude instead: hav ≤ sin²(Δφ/4) +
-        # cos²φ_eq·sin²(Δλ/4), φ_eq the row of the two nearer the equator.
-        p = np.radians(lat[:, 0])
-        p0, p1 = (p[:-1], p[1:]) if p.size > 1 else (p, p)
-        c_eq = np.where(p0 * p1 <= 0.0, 1.0, np.cos(np.minimum(np.abs(p0), np.abs(p1))))  # 1 across the equator
-        dl = np.radians(np.abs((np.diff(lon[0, :]) + 180.0) % 360.0 - 180.0)) if lon.shape[1] > 1 else np.zeros(1)
-        hav = np.sin(np.abs(p1 - p0) / 4)[:, None] ** 2 + (c_eq[:, None] * np.sin(dl / 4)[None, :]) ** 2
-        half = max(half, float(np.degrees(2 * np.arcsin(np.sqrt(np.clip(hav.max(), 0, 1))))))
-    return lat, lon, half
-
-
-def _arc_deg(lat1, lon1, lat2, lon2):
-    p1, p2 = np.radians(lat1), np.radians(lat2)
-    dl = np.radians(lon2 - lon1)
-    h = np.sin((p2 - p1) / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(dl / 2) ** 2
-    return np.degrees(2 * np.arcsin(np.sqrt(np.clip(h, 0, 1))))
-
-
 # ------------------------------------------------------------------------------ the job
-#: config keys that change no output byte (so not the fingerprint): the run's label and whether
-#: a finished run is recomputed; every other key of :class:`~geoillum.config.ConfigModel` is hashed
-NOT_FINGERPRINTED = {"name": True, "description": True, "output": {"overwrite": True}}
-
-
-def fingerprint(cfg, scene: Scene, dem) -> str:
-    """Hash of everything that changes an output byte (for safe resume and "up to date").
-
-    Every key of the config model is in it (the model's own dump, so a new key cannot be
-    forgotten) except :data:`NOT_FINGERPRINTED`; so are the scene with its preset resolved,
-    the config file's path (every part records it, :mod:`geoillum.io.safety`), the size and
-    modification time of each input raster (DEM tiles, albedo), the DEM's shape, the horizon
-    block lattice and the version.
-    """
-    from . import tiling
-
-    files = [[str(p), p.stat().st_size, p.stat().st_mtime_ns] if p.exists() else [str(p), 0, 0]
-             for what, p in safety.input_files(cfg) if what != "the config file"]
-    lattice = [tiling.HORIZON_BLOCK_CELLS, tiling.HORIZON_BLOCK_HALOS, tiling.HORIZON_BLOCK_ROUND,
-               tiling.HORIZON_HALO_MARGIN_CELLS]
-    settings = cfg.model.model_dump(mode="json", exclude=NOT_FINGERPRINTED)
-    blob = json.dumps({"config": safety.config_identity(cfg), "settings": settings, "scene": scene.nested(),
-                       "horizon_lattice": lattice, "inputs": files, "shape": list(dem.shape),
-                       "version": __version__}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:12]
-
-
 def durations_h(jd: np.ndarray) -> np.ndarray:
     """Hours each timestep stands for (midpoint rule); one timestep stands for 0 h."""
     jd = np.asarray(jd, dtype=np.float64)
@@ -319,7 +171,7 @@ def output_targets(cfg, js: JobStart) -> list:
     targets = safety.run_targets(cfg, tuple(tokens), tuple(pngs))
     if out.geotiff:
         stem = pathlib.Path(out.path).stem
-        layers = list(dict.fromkeys(_layers(out, plan) + ["total.lux"]))
+        layers = list(dict.fromkeys(written_layers(out, plan) + ["total.lux"]))
         targets += safety.geotiff_targets(out.geotiff, [f"{stem}_{layer}_{file_token_for_part(n)}.tif"
                                                         for n in stamps for layer in layers])
     return targets
@@ -351,7 +203,7 @@ def tile_set(cfg, js: JobStart):
                    hours=tuple(float(hours[tp.index]) for tp in plan.timesteps),
                    thresholds_lux=tuple(out.summary.thresholds_lux) if night else None, fingerprint=js.fp,
                    attributes=dict(js.common), pixel_type=out.pixel_type, compression=out.compression,
-                   layers=tuple(_layers(out, plan)))
+                   layers=tuple(written_layers(out, plan)))
 
 
 def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, backend=None) -> RunSummary:
@@ -399,137 +251,153 @@ def _space_error(exc, cfg, js: JobStart):
         parts = [p for p in parts if p.is_file()]
         n_done = len(parts)
     exports = sum(1 for x in (out.netcdf, out.zarr, out.geotiff) if x)
-    bound = 4 * js.georef.width * js.georef.height * max(1, len(_layers(out, js.plan)))  # float32 channels
+    bound = 4 * js.georef.width * js.georef.height * max(1, len(written_layers(out, js.plan)))  # float32 channels
     return run_space_error(exc, cache=cache, part_paths=parts, n_timesteps=len(js.plan.timesteps), n_done=n_done,
                            stack=out.layout == "multipart", exports=exports, out_path=js.out_path, part_bound=bound)
 
 
 def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: float, *, backend, progress, stream):
     """The body of :func:`run_job` once the job is started (and its outputs locked)."""
-    from ..io.exr import ExrStackWriter, NightSummary
-    from ..io.tiles import TiledStackWriter
+    from ..io.exr import NightSummary
 
-    scene = cfg.scene
-    dem, geom, plan, eph, jd = js.dem, js.geom, js.plan, js.eph, js.jd
-    out = cfg.output
-    k_norm, georef, fp, out_path, common, tiles = js.k_norm, js.georef, js.fp, js.out_path, js.common, js.tiles
+    out, tiles, plan = cfg.output, js.tiles, js.plan
     if tiles is not None and backend is not None:
         raise InputError("output.tiles: a backend run writes no tiles; use geoillum.distributed.run_distributed")
-    if not out.overwrite and (tiles.up_to_date() if tiles is not None else _up_to_date(out_path, out, fp, plan, output_targets(cfg, js))):
+    if not out.overwrite and (tiles.up_to_date() if tiles is not None
+                              else stack_up_to_date(js.out_path, out, js.fp, plan, output_targets(cfg, js))):
         summary.up_to_date = True
-        summary.outputs.append(str(out_path if tiles is None else tiles.manifest_path))
+        summary.outputs.append(str(js.out_path if tiles is None else tiles.manifest_path))
         summary.wall_s = time.perf_counter() - t0
         return summary
-    cache = js.cache
     if backend is None:
-        terrain = prepare_terrain(dem, scene, stages, geometry=geom, k_norm=k_norm)
+        terrain = prepare_terrain(js.dem, cfg.scene, stages, geometry=js.geom, k_norm=js.k_norm)
     else:
-        terrain = backend.prepare(cfg, dem, geom, plan, eph, stages, k_norm=k_norm, cache=cache, summary=summary)
-    layers = _layers(out, plan)
-    c = as_pipeline(scene).atmosphere.extinction_coefficient()
-    # with tiles the night summary is each tile's own, made when the tile is finished
-    night = NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None
-    hours = durations_h(jd)
-    owner = {k: common[k] for k in (safety.OWNER_ATTR, "geoillum:fingerprint")}
-    previews = Previews(cfg, terrain, dem, plan, owner=owner) if out.previews.enabled else None
-    if tiles is not None:
-        writer = TiledStackWriter(tiles, overwrite=out.overwrite)
-    else:
-        writer = ExrStackWriter(out_path, georef=georef, layout=out.layout.replace("_", "-"),
-                                pixel_type=out.pixel_type, compression=out.compression, attributes=common,
-                                cache_dir=cache)
-    gis = GisExports(cfg, georef, terrain, common)  # last: its NetCDF temp is removed by the except below
+        terrain = backend.prepare(cfg, js.dem, js.geom, plan, js.eph, stages, k_norm=js.k_norm, cache=js.cache,
+                                  summary=summary)
+    run = _Run(cfg=cfg, js=js, terrain=terrain, stages=stages, summary=summary, backend=backend,
+               layers=written_layers(out, plan), c=as_pipeline(cfg.scene).atmosphere.extinction_coefficient(),
+               # with tiles the night summary is each tile's own, made when the tile is finished
+               night=NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None,
+               hours=durations_h(js.jd))
+    owner = {k: js.common[k] for k in (safety.OWNER_ATTR, "geoillum:fingerprint")}
+    run.previews = Previews(cfg, terrain, js.dem, plan, owner=owner) if out.previews.enabled else None
+    run.writer = _open_writer(cfg, js)
+    run.gis = GisExports(cfg, js.georef, terrain, js.common)  # last: its NetCDF temp is removed by the except below
     try:
-        if not writer.has_part("terrain"):
-            tchan = {"elevation": terrain.elevation_m, "slope_deg": terrain.slope_deg, "aspect_deg": terrain.aspect_deg}
-            if terrain.sky_view is not None and "sky_view" in layers:
-                tchan["sky_view"] = terrain.sky_view
-            with stages("write"):
-                if tiles is None:  # tiles fit the pixel type per tile
-                    writer.pixel_type = pixel_types(out.pixel_type, tchan)
-                writer.add_terrain(tchan)
+        _write_terrain_part(run)
         if backend is not None:
-            backend.submit([tp for tp in plan.timesteps if not writer.has_part(part_name_for_time(jd_to_iso(tp.jd)))])
+            backend.submit([tp for tp in plan.timesteps
+                            if not run.writer.has_part(part_name_for_time(jd_to_iso(tp.jd)))])
         bar = Progress(len(plan.timesteps), stream, enabled=progress)
         for tp in plan.timesteps:
-            name = part_name_for_time(jd_to_iso(tp.jd))
-            if writer.has_part(name):
-                summary.resumed.append(tp.time_utc)
-                channels = None
-                if night is not None or gis.active or previews is not None:
-                    channels = read_back(writer.part_path(name))
-            else:
-                if backend is None:
-                    channels, skipped = light_timestep(terrain, scene, eph.at(tp.index), tp, stages,
-                                                       extinction_coefficient=c)
-                else:
-                    channels, skipped = backend.timestep(tp, stages)
-                for st, why in list(tp.skipped) + list(skipped):
-                    summary.skipped.append((tp.time_utc, st, why))
-                channels = complete_channels(channels, plan, tp, terrain.shape, layers)
-                attrs = part_attrs(tp, list(tp.skipped) + list(skipped))
-                with stages("write"):
-                    if tiles is None:
-                        writer.pixel_type = pixel_types(out.pixel_type, channels)
-                    writer.add_timestep(name, channels, attrs)
-                summary.computed.append(tp.time_utc)
-            if night is not None:
-                with stages("summary"):
-                    night.add(channels["total.lux"], float(hours[tp.index]))
-            gis.append(name, channels, tp)
-            if previews is not None:
-                with stages("previews"):
-                    previews.add(tp, channels)
+            _write_timestep(run, tp)
             bar.step(tp.time_utc)
         bar.done()
-        if night is not None and len(plan.timesteps):
-            with stages("write"):
-                writer.pixel_type = pixel_types(out.pixel_type, night.channels())
-                writer.add_summary(night)
-        with stages("write.assemble"):
-            if tiles is not None:
-                writer.close(version=__version__, stack_path=out_path)
-                summary.tiles = {"tiles": len(writer.all), "reused": writer.reused, "folder": tiles.folder}
-            else:
-                writer.close()
+        _close_writer(run)
     except BaseException:
-        gis.abort()  # finished timestep parts stay in the cache: a rerun resumes from them
+        run.gis.abort()  # finished timestep parts stay in the cache: a rerun resumes from them
         raise
     if tiles is not None:
         summary.outputs.append(str(tiles.manifest_path))
     else:
-        summary.outputs.append(str(out_path) if out.layout == "multipart" else str(out_path.parent))
-    summary.outputs += gis.close()
-    if previews is not None:
+        summary.outputs.append(str(js.out_path) if out.layout == "multipart" else str(js.out_path.parent))
+    summary.outputs += run.gis.close()
+    if run.previews is not None:
         with stages("previews"):
-            summary.outputs += previews.close()
+            summary.outputs += run.previews.close()
     summary.wall_s = time.perf_counter() - t0
     return summary
 
 
-def _up_to_date(out_path, out, fp, plan, targets=()) -> bool:
-    """True when a finished multipart stack of this very run is already in place, with every
-    other output the run writes (``targets``, :func:`output_targets`): each NetCDF / Zarr
-    store, GeoTIFF and preview PNG.  A folder alone is not enough (the run's safety check
-    creates the output folders before this is asked)."""
-    from ..io.exr import part_name_for_time, read_exr_headers
-    from ..io.exr_header import incomplete
+@dataclass
+class _Run:
+    """One started run's terrain, writers and exports (what each timestep of :func:`run_job` uses)."""
 
-    if out.layout != "multipart" or not out_path.is_file():
-        return False
-    if not all(t.path.exists() for t in targets if t.kind != "folder"):
-        return False
-    try:
-        headers = read_exr_headers(out_path)
-        if incomplete(out_path) is not None:
-            return False  # cut short (a copy that stopped): recompute and replace it atomically
-    except InputError:
-        return False  # a foreign or broken file: recompute and replace it atomically
-    names = [h.get("name") for h in headers]  # a multi-part EXR names every part (OpenEXR's rule)
-    want = ["terrain"] + [part_name_for_time(t.time_utc) for t in plan.timesteps]
-    if out.summary.enabled and plan.timesteps:
-        want.append("summary")
-    return names == want and all(h.get("geoillum:fingerprint") == fp for h in headers)
+    cfg: object
+    js: JobStart
+    terrain: PreparedTerrain
+    stages: Stages
+    summary: RunSummary
+    backend: object
+    layers: list
+    c: float  #: extinction coefficient of Eq. 15
+    night: object  #: NightSummary, or None
+    hours: np.ndarray  #: each timestep's duration [h]
+    previews: object = None
+    writer: object = None
+    gis: object = None
+
+
+def _open_writer(cfg, js: JobStart):
+    from ..io.exr import ExrStackWriter
+    from ..io.tiles import TiledStackWriter
+
+    out = cfg.output
+    if js.tiles is not None:
+        return TiledStackWriter(js.tiles, overwrite=out.overwrite)
+    return ExrStackWriter(js.out_path, georef=js.georef, layout=out.layout.replace("_", "-"),
+                          pixel_type=out.pixel_type, compression=out.compression, attributes=js.common,
+                          cache_dir=js.cache)
+
+
+def _write_terrain_part(run: _Run):
+    writer, terrain = run.writer, run.terrain
+    if writer.has_part("terrain"):
+        return
+    tchan = {"elevation": terrain.elevation_m, "slope_deg": terrain.slope_deg, "aspect_deg": terrain.aspect_deg}
+    if terrain.sky_view is not None and "sky_view" in run.layers:
+        tchan["sky_view"] = terrain.sky_view
+    with run.stages("write"):
+        if run.js.tiles is None:  # tiles fit the pixel type per tile
+            writer.pixel_type = pixel_types(run.cfg.output.pixel_type, tchan)
+        writer.add_terrain(tchan)
+
+
+def _write_timestep(run: _Run, tp):
+    """Light (or resume) one timestep, write its part and feed the summary, exports and previews."""
+    writer, stages, summary, js = run.writer, run.stages, run.summary, run.js
+    name = part_name_for_time(jd_to_iso(tp.jd))
+    if writer.has_part(name):
+        summary.resumed.append(tp.time_utc)
+        channels = None
+        if run.night is not None or run.gis.active or run.previews is not None:
+            channels = read_back(writer.part_path(name))
+    else:
+        if run.backend is None:
+            channels, skipped = light_timestep(run.terrain, run.cfg.scene, js.eph.at(tp.index), tp, stages,
+                                               extinction_coefficient=run.c)
+        else:
+            channels, skipped = run.backend.timestep(tp, stages)
+        for st, why in list(tp.skipped) + list(skipped):
+            summary.skipped.append((tp.time_utc, st, why))
+        channels = complete_channels(channels, js.plan, tp, run.terrain.shape, run.layers)
+        attrs = part_attrs(tp, list(tp.skipped) + list(skipped))
+        with stages("write"):
+            if js.tiles is None:
+                writer.pixel_type = pixel_types(run.cfg.output.pixel_type, channels)
+            writer.add_timestep(name, channels, attrs)
+        summary.computed.append(tp.time_utc)
+    if run.night is not None:
+        with stages("summary"):
+            run.night.add(channels["total.lux"], float(run.hours[tp.index]))
+    run.gis.append(name, channels, tp)
+    if run.previews is not None:
+        with stages("previews"):
+            run.previews.add(tp, channels)
+
+
+def _close_writer(run: _Run):
+    writer, stages = run.writer, run.stages
+    if run.night is not None and len(run.js.plan.timesteps):
+        with stages("write"):
+            writer.pixel_type = pixel_types(run.cfg.output.pixel_type, run.night.channels())
+            writer.add_summary(run.night)
+    with stages("write.assemble"):
+        if run.js.tiles is not None:
+            writer.close(version=__version__, stack_path=run.js.out_path)
+            run.summary.tiles = {"tiles": len(writer.all), "reused": writer.reused, "folder": run.js.tiles.folder}
+        else:
+            writer.close()
 
 
 def _albedo(scene, dem):
@@ -546,42 +414,3 @@ def _albedo(scene, dem):
             raise InputError(f"scene.surface.albedo: raster {alb!r} must hold values in [0, 1]")
         return v
     return float(alb)
-
-
-def _layers(out, plan: RunPlan):
-    """The layers written: the config's (resolved, never empty) that the plan's channels hold."""
-    return [c for c in out.layers if c in plan.channels or c == "sky_view"]
-
-
-def complete_channels(channels, plan, tp, shape, layers):
-    """Constant planes for sources skipped at this timestep, so every part has the same channels.
-
-    Below the horizon (or exactly 0) the light is 0; a channel whose stages were skipped as
-    negligible (:attr:`TimestepPlan.negligible`: starlight under the day sky) was not computed
-    and is NaN — 0 lx would claim no starlight.  ``total.lux`` is computed either way (the
-    skipped term cannot change it).  The header's ``geoillum:skipped`` says which and why.
-    """
-    negligible = tp.negligible
-    pipeline = plan.pipeline or as_pipeline(plan.scene)
-    full = {}
-    for ch in plan.channels:
-        if ch in channels:
-            full[ch] = channels[ch]
-        else:
-            stages = pipeline.channel_parts(ch)
-            full[ch] = np.full(shape, np.nan if negligible & set(stages) else 0.0, dtype=np.float32)
-    return {k: v for k, v in full.items() if k in layers or k == "total.lux"}
-
-
-def part_attrs(tp, skipped):
-    c = tp.centre
-    return {
-        "geoillum:julian_date": float(tp.jd),
-        "geoillum:sun_altitude_deg": c["sun_altitude_deg"], "geoillum:sun_azimuth_deg": c["sun_azimuth_deg"],
-        "geoillum:moon_altitude_deg": c["moon_altitude_deg"], "geoillum:moon_azimuth_deg": c["moon_azimuth_deg"],
-        "geoillum:moon_fraction": c["moon_fraction"], "geoillum:moon_phase_angle_deg": c["moon_phase_angle_deg"],
-        "geoillum:sources": ",".join(tp.sources + tp.diffuse),
-        "geoillum:skipped": json.dumps({s: r for s, r in skipped}),
-    }
-
-
