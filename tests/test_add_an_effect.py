@@ -85,7 +85,7 @@ def test_the_toy_stage_is_pruned_planned_and_run(skyglow):
     on = compile_scene(scene)
     names = [s.name for s in on.light]
     assert names.index("skyglow") == names.index("stars") - 1  # registered before the stars
-    assert "skyglow.lux" in [c.name for c in on.channels] and on.units("skyglow.lux") == "lux"
+    assert {c.name: c.units for c in on.channels}["skyglow.lux"] == "lux"
     # planned and run at midnight: in the timestep plan, in its channel and in the total
     lit, tp = _plan(scene, MIDNIGHT, _flat())
     assert "skyglow" in tp.diffuse, tp.describe()

@@ -162,7 +162,8 @@ GROUPS: dict[str, Group] = {
                  T_LIGHT + T_RASTER + T_JOB + ["tests/test_plan_decisions.py", "tests/test_plan_soundness.py",
                                                "tests/test_continuity.py", "tests/test_apparent_altitude.py",
                                                "tests/test_luminance_albedo.py", "tests/test_engine_rules.py",
-                                               "tests/test_engine_edges.py", "tests/test_add_an_effect.py"],
+                                               "tests/test_engine_edges.py", "tests/test_add_an_effect.py",
+                                               "tests/test_stage_rules.py"],
                  deselect=RASTER_PROPERTIES),
     "surface": _g(["geoillum/light/surface.py"], ["tests/test_photometry_paper.py", "tests/test_luminance_albedo.py"]
                   + T_RASTER),

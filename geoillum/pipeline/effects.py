@@ -56,7 +56,7 @@ class DirectSource(LightStage):
 
     @property
     def channels(self):
-        lux = Channel(f"{self.name}.lux", "lx", 0, doc=f"direct light of the {self.name.capitalize()}, Eq. 20")
+        lux = Channel(f"{self.name}.lux", "lux", 0, doc=f"direct light of the {self.name.capitalize()}, Eq. 20")
         if not self.shadows:
             return (lux,)
         return lux, Channel(f"{self.name}.shadow", "1", 3, doc="1 where the terrain casts a shadow")
@@ -171,7 +171,7 @@ class Sky(LightStage):
 
     @property
     def channels(self):
-        return (Channel("sky.lux", "lx", 1, parts=self.parts, doc="sky light on the tilted cell"),)
+        return (Channel("sky.lux", "lux", 1, parts=self.parts, doc="sky light on the tilted cell"),)
 
     def horizontal_lux(self, eph, source: str, altitude_deg):
         """Sky light of ``source`` on a horizontal plane at apparent altitudes [deg] [lux]; grows
@@ -256,7 +256,7 @@ class Stars(LightStage):
 
     @property
     def channels(self):
-        return (Channel("stars.lux", "lx", 0, doc="starlight / night-sky background"),)
+        return (Channel("stars.lux", "lux", 0, doc="starlight / night-sky background"),)
 
     def zenith_light(self, shape, c, atmosphere) -> SourceLight:
         """Eq. 14's starlight from the zenith, through the same atmosphere."""

@@ -38,7 +38,7 @@ class Channel:
     """One output channel a stage adds."""
 
     name: str  #: e.g. ``"sun.lux"``
-    units: str  #: UDUNITS-style: ``"lx"``, ``"cd m-2"``, ``"1"``
+    units: str  #: CF/UDUNITS, as the exports write them: ``"lux"``, ``"cd m-2"``, ``"1"``
     rank: int  #: where it goes in the channel list: 0 direct light, 1 sky light, 2 totals, 3 masks
     parts: tuple = ()  #: the plan's stage names that fill it (default: the stage's own name)
     doc: str = ""
@@ -193,9 +193,6 @@ class Disabled(LightStage):
     def decide(self, ctx, part):
         ctx.skipped.append((self.name, "disabled in the scene"))
 
-    def runs(self, tplan):
-        return False
-
     def point(self, pt):
         zero = np.zeros(pt.shape)
         pt.out.update(dict.fromkeys(self.point_keys, zero))
@@ -226,7 +223,8 @@ def register_stage(builder: Callable, *, options=(), before: str | None = None,
         models.OPTIONS[opt.key] = opt
     if builder not in LIGHT_STAGES:
         names = [getattr(b, "stage_name", None) for b in LIGHT_STAGES]
-        LIGHT_STAGES.insert(names.index(before) if before in names else len(LIGHT_STAGES), builder)
+        at = names.index(before) if before is not None and before in names else len(LIGHT_STAGES)
+        LIGHT_STAGES.insert(at, builder)
     # (a builder's ``stage_name`` attribute names the stage it builds, for ``before``)
     if options:
         config_models.rebuild_scene_model()
@@ -281,13 +279,10 @@ class Pipeline:
             for c in s.channels:
                 if c.name == channel:
                     return c.parts or (s.name,)
-        return (channel.split(".")[0],)
-
-    def units(self, channel: str) -> str:
-        return next((c.units for c in self.channels if c.name == channel), "")
+        return ()  # total.lux and luminance: every timestep computes them
 
 
-TOTAL_CHANNELS = (Channel("total.lux", "lx", 2, doc="sum of every light term"),
+TOTAL_CHANNELS = (Channel("total.lux", "lux", 2, doc="sum of every light term"),
                   Channel("luminance", "cd m-2", 2, doc="reflected luminance, Eq. 21"))
 
 
