@@ -58,7 +58,7 @@ SceneModel = build_scene_model()
 
 @dataclass(frozen=True)
 class Scene:
-    """A resolved scene: every option has a value.  Index with dotted keys: ``scene["moon.parallax"]``."""
+    """A resolved scene: every option has a value.  Index with dotted keys (``Scene.__getitem__("moon.parallax")``); only the scene compiler (:mod:`geoillum.pipeline.stages`) does."""
 
     preset: str
     values: tuple  # sorted (key, value) pairs, so the Scene is hashable and frozen

@@ -242,6 +242,19 @@ def horizon_tangent_pair(z, dx_rows, dy, azimuth_deg, max_dist, curvature, earth
 # --------------------------------------------------------------------------------------
 # per-cell kernels used by shadows.py
 # --------------------------------------------------------------------------------------
+@njit(inline="always", cache=True)
+def is_shadowed(horizon_rad, altitude_rad):
+    """THE shadow rule: a cell is in shadow when its horizon toward the source is strictly above
+    the source (light grazing along the horizon lights it)."""
+    return horizon_rad > altitude_rad
+
+
+@njit(inline="always", cache=True)
+def horizon_between(h0, h1, f):
+    """The horizon between two sector horizons, a fraction ``f`` of the way from ``h0`` to ``h1``."""
+    return h0 + f * (h1 - h0)
+
+
 @njit(parallel=True, cache=True)
 def shadow_from_horizons_kernel(hz, az_deg, alt_rad, out):
     """Interpolate horizons between sector centres and compare with the altitude.
@@ -264,8 +277,7 @@ def shadow_from_horizons_kernel(hz, az_deg, alt_rad, out):
             if not (math.isfinite(h0) and math.isfinite(h1)) or not math.isfinite(alt):
                 out[i, j] = 255
                 continue
-            h = h0 + f * (h1 - h0)
-            out[i, j] = 1 if h > alt else 0
+            out[i, j] = 1 if is_shadowed(horizon_between(h0, h1, f), alt) else 0
 
 
 @njit(parallel=True, cache=True)
@@ -279,7 +291,7 @@ def shadow_from_two_planes(h0p, h1p, f, alt_rad, out):
             if math.isnan(h0) or math.isnan(h1):
                 out[i, j] = 255
             else:
-                out[i, j] = 1 if h0 + f * (h1 - h0) > alt_rad else 0
+                out[i, j] = 1 if is_shadowed(horizon_between(h0, h1, f), alt_rad) else 0
 
 
 @njit(parallel=True, cache=True)
@@ -293,7 +305,7 @@ def darken_from_two_planes(values, h0p, h1p, f, alt_rad, out):
             if math.isnan(h0) or math.isnan(h1):
                 out[i, j] = 255
                 values[i, j] = np.nan
-            elif h0 + f * (h1 - h0) > alt_rad:
+            elif is_shadowed(horizon_between(h0, h1, f), alt_rad):
                 out[i, j] = 1
                 values[i, j] = 0.0
             else:
@@ -311,7 +323,7 @@ def compare_kernel(h, alt_rad, out):
             if not (math.isfinite(hv) and math.isfinite(a)):
                 out[i, j] = 255
             else:
-                out[i, j] = 1 if hv > a else 0
+                out[i, j] = 1 if is_shadowed(hv, a) else 0
 
 
 @njit(parallel=True, cache=True)
