@@ -82,7 +82,7 @@ def complete_channels(channels, plan, tp, shape, layers):
     skipped term cannot change it).  The header's ``geoillum:skipped`` says which and why.
     """
     negligible = tp.negligible
-    pipeline = plan.pipeline or as_pipeline(plan.scene)
+    pipeline = as_pipeline(plan.scene)  # (compiled once per scene)
     full = {}
     for ch in plan.channels:
         if ch in channels:

@@ -66,7 +66,6 @@ class RunPlan:
     terrain_stages: tuple  #: ("geometry", "normals", "horizons", "sky_view")
     timesteps: tuple  #: TimestepPlan per instant
     channels: tuple  #: every channel any timestep part may hold
-    pipeline: Pipeline | None = None  #: the compiled scene the plan was made from
 
     def describe(self) -> str:
         lines = [f"scene preset {self.scene.preset}; terrain stages: {', '.join(self.terrain_stages)}",
@@ -155,4 +154,4 @@ def make_plan(scene, eph: Ephemeris, *, coarse_lat, coarse_lon, half_diag_deg: f
                                   centre=centre))
     # the scene's stages have a channel in every part (a constant plane where a timestep skips them)
     return RunPlan(scene=pipeline.scene, terrain_stages=pipeline.terrain.names, timesteps=tuple(steps),
-                   channels=tuple(c.name for c in pipeline.channels), pipeline=pipeline)
+                   channels=tuple(c.name for c in pipeline.channels))
