@@ -32,7 +32,8 @@ import numpy as np
 import pydantic
 
 from . import times as ct
-from .models import (OUTPUT_LAYERS, LAYOUT_ALIASES, ConfigModel, DemSource, OutputModel, expand_dem, is_glob, resolve_path, side_path)
+from .models import (LAYOUT_ALIASES, OUTPUT_LAYERS, ConfigModel, DemSource, OutputModel, PreviewsModel, SummaryModel,
+                     TilesModel, expand_dem, is_glob, resolve_path, side_path)
 from .yaml_io import format_problems, LineMap, parse_yaml
 from ..errors import ConfigError, InputError
 from .options import defaults_for
@@ -40,8 +41,8 @@ from .scene import Scene, scene_from_model
 from ..astro.timescale import jd_to_iso, parse_instant
 from ..userfiles import read_text
 
-__all__ = ["load_config", "validate_mapping", "RunConfig", "OutputConfig", "PreviewsConfig", "SummaryConfig",
-           "TilesConfig",
+__all__ = ["load_config", "validate_mapping", "RunConfig", "OutputConfig", "PreviewsModel", "SummaryModel",
+           "TilesModel",
            "ConfigModel", "json_schema", "write_schema", "describe", "SCHEMA_PATH", "OUTPUT_LAYERS"]
 
 SCHEMA_PATH = pathlib.Path(__file__).resolve().parents[1] / "schema" / "geoillum-config.schema.json"
@@ -60,26 +61,6 @@ def _layers(model: OutputModel, scene: Scene) -> tuple[str, ...]:
 
 # ============================================================================ RunConfig
 @dataclasses.dataclass(frozen=True)
-class PreviewsConfig:
-    enabled: bool = False
-    times: str | tuple[str, ...] = "all"  #: "all" or UTC instants as ``jd_to_iso`` writes them (…Z)
-    vertical_exaggeration: float = 2.0
-    contact_sheet: bool = True
-
-
-@dataclasses.dataclass(frozen=True)
-class SummaryConfig:
-    enabled: bool = False
-    thresholds_lux: tuple[float, ...] = (0.001, 0.01, 0.1)
-
-
-@dataclasses.dataclass(frozen=True)
-class TilesConfig:
-    enabled: bool = False
-    side_cells: int | None = None  #: None: the horizon block side of the run
-
-
-@dataclasses.dataclass(frozen=True)
 class OutputConfig:
     path: pathlib.Path  #: the EXR stack (absolute)
     layout: str  #: "multipart" | "per-timestep" (geoillum.io.exr.LAYOUTS)
@@ -89,10 +70,10 @@ class OutputConfig:
     netcdf: pathlib.Path | None
     zarr: pathlib.Path | None
     geotiff: pathlib.Path | None  #: a folder
-    previews: PreviewsConfig
-    summary: SummaryConfig
+    previews: PreviewsModel  #: ``output.previews`` as a mapping (``true``/``false`` expanded); times as UTC ISO
+    summary: SummaryModel  #: ``output.summary`` as a mapping
     overwrite: bool
-    tiles: TilesConfig = TilesConfig()  #: one stack per tile (<stem>_tiles/) instead of one stack
+    tiles: TilesModel = dataclasses.field(default_factory=lambda: TilesModel(enabled=False))  #: one stack per tile (<stem>_tiles/) instead of one stack
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -198,16 +179,13 @@ def _build(data, base, check_files, lines, early, source, config_path) -> RunCon
     o = model.output
     exr = resolve_path(o.path, base)
     pv = o.previews
-    previews = PreviewsConfig(enabled=pv) if isinstance(pv, bool) else PreviewsConfig(
-        enabled=pv.enabled, times=pv.times if isinstance(pv.times, str) else
-        tuple(jd_to_iso(parse_instant(t, warn=False)) for t in pv.times),
-        vertical_exaggeration=pv.vertical_exaggeration, contact_sheet=pv.contact_sheet)
-    sm = o.summary
-    summary = SummaryConfig(enabled=sm) if isinstance(sm, bool) else SummaryConfig(
-        enabled=sm.enabled, thresholds_lux=tuple(sm.thresholds_lux))
-    tl = o.tiles
-    tiles = TilesConfig(enabled=tl) if isinstance(tl, bool) else TilesConfig(enabled=tl.enabled,
-                                                                              side_cells=tl.side_cells)
+    # the sections that may be given as true/false are expanded into their one model
+    previews = PreviewsModel(enabled=pv) if isinstance(pv, bool) else pv.model_copy(update={
+        "times": pv.times if isinstance(pv.times, str) else
+        tuple(jd_to_iso(parse_instant(t, warn=False)) for t in pv.times)})
+    summary = SummaryModel(enabled=o.summary) if isinstance(o.summary, bool) else o.summary
+    summary = summary.model_copy(update={"thresholds_lux": tuple(summary.thresholds_lux)})  # resolved: immutable
+    tiles = TilesModel(enabled=o.tiles) if isinstance(o.tiles, bool) else o.tiles
     output = OutputConfig(
         path=exr, layout=LAYOUT_ALIASES.get(o.layout, o.layout), pixel_type=o.pixel_type,
         compression=o.compression, layers=_layers(o, scene),
