@@ -25,6 +25,7 @@ SUBCOMMANDS = {
     "validate": ".run",
     "preview": ".preview",
     "accuracy": ".accuracy",
+    "almanac": ".almanac",
 }
 
 
