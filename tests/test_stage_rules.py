@@ -112,3 +112,15 @@ def test_each_source_direction_is_computed_once_per_timestep(monkeypatch):
 def test_declared_channel_units_are_the_exported_units(preset, options):
     for ch in compile_scene(resolve_scene(preset, options)).channels:
         assert ch.units == units_for(ch.name), ch
+
+
+def test_unregistering_twice_or_what_was_never_registered_is_harmless():
+    """Unregistering is idempotent: a second call (or one for options and an accuracy family that
+    were never added) leaves the registry as it is, raising nothing."""
+    build = _builder("glow_c", "glow_c.on")
+    opts = [Option("glow_c.on", "bool", False, "toy C", paper=False)]
+    before = list(LIGHT_STAGES)
+    register_stage(build, options=opts)
+    unregister_stage(build, options=opts, accuracy=("glow_c", None))  # no family was registered
+    unregister_stage(build, options=opts, accuracy=("glow_c", None))
+    assert LIGHT_STAGES == before and "glow_c.on" not in OPTIONS and "glow_c" not in STAGE_ACCURACY
