@@ -10,11 +10,14 @@ from ..errors import InputError
 ORDER = ("sun.astronomical_begin", "sun.nautical_begin", "sun.civil_begin", "sun.rise", "sun.transit",
          "sun.set", "sun.civil_end", "sun.nautical_end", "sun.astronomical_end",
          "moon.rise", "moon.transit", "moon.set")
+TERRAIN_ORDER = ("sun.terrain_rise", "sun.terrain_set", "moon.terrain_rise", "moon.terrain_set")
 LABELS = {"sun.astronomical_begin": "astronomical dawn", "sun.nautical_begin": "nautical dawn",
           "sun.civil_begin": "civil dawn", "sun.rise": "sunrise", "sun.transit": "Sun transit",
           "sun.set": "sunset", "sun.civil_end": "civil dusk", "sun.nautical_end": "nautical dusk",
           "sun.astronomical_end": "astronomical dusk", "moon.rise": "moonrise",
-          "moon.transit": "Moon transit", "moon.set": "moonset"}
+          "moon.transit": "Moon transit", "moon.set": "moonset",
+          "sun.terrain_rise": "terrain sunrise", "sun.terrain_set": "terrain sunset",
+          "moon.terrain_rise": "terrain moonrise", "moon.terrain_set": "terrain moonset"}
 
 
 def add_parser(subparsers):
@@ -31,6 +34,11 @@ def add_parser(subparsers):
     p.add_argument("--utc-offset", type=float, default=0.0, metavar="HOURS",
                    help="local time = UTC + HOURS (the days run from local midnight); default 0")
     p.add_argument("--elevation", type=float, default=0.0, metavar="M", help="observer height [m] (default 0)")
+    p.add_argument("--dem", default=None, metavar="DEM",
+                   help="also the terrain-aware times: when the Sun and the Moon clear, or sink behind, "
+                        "the terrain horizon of the point on this DEM")
+    p.add_argument("--max-distance-km", type=float, default=20.0, metavar="KM",
+                   help="how far the terrain horizon is searched (default 20 km)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
     return p
@@ -61,7 +69,17 @@ def run(args) -> int:
     except (ValueError, InputError) as exc:
         raise InputError(f"--date {args.date!r} is not a calendar date ({exc})") from None
     lon = args.lon - 360.0 if args.lon > 180.0 else args.lon
-    days = events(args.lat, lon, jd0, days=args.days, elevation_m=args.elevation)
+    horizon = None
+    if args.dem is not None:
+        from ..terrain import open_dem
+        from ..terrain.point_horizon import horizon_profile_deg
+
+        if not args.max_distance_km > 0:
+            raise InputError(f"--max-distance-km must be > 0, got {args.max_distance_km!r}")
+        horizon = horizon_profile_deg(open_dem(args.dem), args.lat, lon, max_distance_m=1000.0 * args.max_distance_km,
+                                      observer_height_m=0.0)
+    days = events(args.lat, lon, jd0, days=args.days, elevation_m=args.elevation, horizon=horizon)
+    order = ORDER + (TERRAIN_ORDER if horizon is not None else ())
     shift = args.utc_offset / 24.0
 
     def stamp(jd):
@@ -71,12 +89,12 @@ def run(args) -> int:
     for d in days:
         out.append({
             "date": jd_to_iso(d.jd_start + shift)[:10],
-            "events": {k: [stamp(t) for t in d.events[k]] for k in ORDER},
+            "events": {k: [stamp(t) for t in d.events[k]] for k in order},
             "sun_always_up": d.sun_always_up, "sun_always_down": d.sun_always_down,
             "moon_always_up": d.moon_always_up, "moon_always_down": d.moon_always_down,
             "moon_illuminated_fraction": round(d.moon_fraction_noon, 4),
         })
-    doc = {"latitude_deg": args.lat, "longitude_deg": lon, "elevation_m": args.elevation,
+    doc = {"dem": args.dem, "latitude_deg": args.lat, "longitude_deg": lon, "elevation_m": args.elevation,
            "utc_offset_h": args.utc_offset, "conventions": "USNO: Sun centre at -50', Moon upper limb "
            "(topocentric) at -34', twilight at -6/-12/-18 deg", "days": out}
     if args.json:
@@ -86,7 +104,7 @@ def run(args) -> int:
     for d in out:
         print(f"{d['date']}  ({zone})  lat {args.lat:g}  lon {lon:g}  "
               f"Moon {100 * d['moon_illuminated_fraction']:.0f} % illuminated")
-        for k in ORDER:
+        for k in order:
             times = d["events"][k]
             when = ", ".join((t.get("local") or t["utc"][:-1])[11:16] for t in times) if times else _none(k, d)
             print(f"  {LABELS[k]:<18} {when}")
