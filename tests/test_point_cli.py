@@ -17,6 +17,7 @@ EXPECTED_KEYS = [
     "moon.altitude_deg", "moon.azimuth_deg", "moon.distance_km", "moon.phase_angle_deg", "moon.illuminated_fraction",
     "moon.bright_limb", "moon.extraterrestrial_lux", "moon.normal_lux", "moon.horizontal_lux",
     "stars.extraterrestrial_lux", "stars.normal_lux", "stars.horizontal_lux",
+    "sky.horizontal_lux",  # issue 15: the sky/twilight term, so that the columns add up to the total
     "total_horizontal_lux",
 ]
 BASE = ["point", "--lat", "45.5", "--lon", "7.25", "--time", "2026-12-24T22:00:00Z"]
@@ -47,7 +48,7 @@ def test_json_keys_exactly_as_the_issue_lists(capsys):
     rc, out, err = run_cli(capsys, BASE + ["--json"])
     assert rc == 0 and err == ""
     (row,) = json_rows(out)
-    assert set(row) == {"time_utc", "julian_date", "sun", "moon", "stars", "total_horizontal_lux"}
+    assert set(row) == {"time_utc", "julian_date", "sun", "moon", "stars", "sky", "total_horizontal_lux"}
     assert list(flatten(row)) == EXPECTED_KEYS
     assert row["time_utc"] == "2026-12-24T22:00:00Z"
     assert row["moon"]["bright_limb"] in ("left", "right")
@@ -201,3 +202,28 @@ def test_bad_option_syntax_and_value(capsys):
 def test_missing_place_or_time(capsys):
     rc, out, err = run_cli(capsys, ["point", "--lat", "1", "--lon", "2"])
     assert_user_error(rc, out, err, "--time")
+
+
+@pytest.mark.parametrize("time", ["2026-12-24T16:45:00Z", "2026-12-24T12:00:00Z", "2026-12-24T22:00:00Z"])
+@pytest.mark.parametrize("preset", ["planning", "undeger2009"])
+def test_the_columns_add_up_to_the_total(capsys, time, preset):
+    """sun + moon + stars + sky = total (issue 15: at planning dusk the sky term was missing and
+    the printed sources summed to 0.0008 of a 79 lx total)."""
+    rc, out, _ = run_cli(capsys, ["point", "--lat", "46.5", "--lon", "8.0", "--time", time, "--preset", preset, "--json"])
+    assert rc == 0
+    f = flatten(json_rows(out)[0])
+    parts = f["sun.horizontal_lux"] + f["moon.horizontal_lux"] + f["stars.horizontal_lux"] + f["sky.horizontal_lux"]
+    assert parts == pytest.approx(f["total_horizontal_lux"], rel=1e-12)
+    if preset == "undeger2009":
+        assert f["sky.horizontal_lux"] == 0.0  # the paper has no sky light
+
+
+def test_csv_rows_say_their_place(capsys, tmp_path):
+    csv = tmp_path / "places.csv"
+    csv.write_text("time,lat,lon,elevation_m\n2026-12-24T16:45:00Z,46.5,8.0,500\n2026-12-24T16:45:00Z,-33.5,-70.6,600\n")
+    rc, out, _ = run_cli(capsys, ["point", "--csv", str(csv), "--json"])
+    rows = [flatten(r) for r in json_rows(out)]
+    assert rc == 0 and [(r["latitude_deg"], r["longitude_deg"], r["elevation_m"]) for r in rows] == \
+        [(46.5, 8.0, 500.0), (-33.5, -70.6, 600.0)]
+    rc, out, _ = run_cli(capsys, ["point", "--csv", str(csv)])
+    assert rc == 0 and "lat°" in out.splitlines()[0] and "-33.50000" in out

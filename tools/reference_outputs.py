@@ -160,9 +160,18 @@ def diff(ref: dict, now: dict) -> list[str]:
                 if w["attrs"].get(a) != g["attrs"].get(a):
                     out.append(f"{name}/{part} {a}: {w['attrs'].get(a)!r} -> {g['attrs'].get(a)!r}")
     for w, g in zip(ref.get("point", []), now.get("point", [])):
-        if w["rows"] != g["rows"]:
+        # a key the reference lacks is a later addition (issue 15's sky term): every key it has
+        # must be as it was
+        if len(w["rows"]) != len(g["rows"]) or any(_kept(rw, rg) != rw for rw, rg in zip(w["rows"], g["rows"])):
             out.append(f"point {' '.join(w['args'])}: rows differ")
     return out
+
+
+def _kept(want, got):
+    """``got`` restricted to the (nested) keys of ``want``."""
+    if not isinstance(want, dict) or not isinstance(got, dict):
+        return got
+    return {k: _kept(v, got.get(k)) for k, v in want.items()}
 
 
 def main(argv=None) -> int:

@@ -175,7 +175,7 @@ def _write(jd, lat, lon, el, args, options) -> None:
     for i in range(0, n, CHUNK_ROWS):
         part = [v[i:i + CHUNK_ROWS] if np.ndim(v) else v for v in (jd, lat, lon, el)]
         ds = illuminate_jd(part[0], part[1], part[2], elevation_m=part[3], preset=args.preset, options=options)
-        rows = _rows(ds, POINT_KEYS)
+        rows = _rows(ds, POINT_KEYS + (PLACE_KEYS if args.csv else ()))
         if args.json:
             sys.stdout.write("".join(json.dumps(nest_dotted(r)) + "\n" for r in rows))
         else:
@@ -214,6 +214,10 @@ class _Progress:
             self.stream.write("\n")
 
 
+#: with --csv each row also says its place
+PLACE_KEYS = ("latitude_deg", "longitude_deg", "elevation_m")
+
+
 def _rows(ds, keys):
     n = ds.sizes[next(iter(ds.sizes))]
     cols = {k: ds[k].values for k in keys}
@@ -233,7 +237,11 @@ def _table(rows, out, widths=None):
             ("sun.azimuth_deg", "sun az°", "{:.2f}"), ("sun.horizontal_lux", "sun lx", "{:.4g}"),
             ("moon.altitude_deg", "moon alt°", "{:.2f}"), ("moon.azimuth_deg", "moon az°", "{:.2f}"),
             ("moon.illuminated_fraction", "moon frac", "{:.3f}"), ("moon.horizontal_lux", "moon lx", "{:.4g}"),
-            ("stars.horizontal_lux", "stars lx", "{:.3g}"), ("total_horizontal_lux", "total lx", "{:.4g}")]
+            ("stars.horizontal_lux", "stars lx", "{:.3g}"), ("sky.horizontal_lux", "sky lx", "{:.4g}"),
+            ("total_horizontal_lux", "total lx", "{:.4g}")]
+    if rows and "latitude_deg" in rows[0]:  # places from --csv: say which row is which
+        cols[1:1] = [("latitude_deg", "lat°", "{:.5f}"), ("longitude_deg", "lon°", "{:.5f}"),
+                     ("elevation_m", "elev m", "{:.1f}")]
     body = [[fmt.format(r[k]) for k, _, fmt in cols] for r in rows]
     if widths is None:  # the first chunk sets the widths and prints the header
         header = [c[1] for c in cols]

@@ -231,9 +231,12 @@ class Sky(LightStage):
         return sky, {"sky.lux": sky}
 
     def point(self, pt):
+        sky = np.zeros(pt.shape)
         for s in self.sky_sources:
-            pt.total = pt.total + np.broadcast_to(
-                self.horizontal_lux(pt.eph, s, getattr(pt.sky, s).altitude_deg), pt.shape)
+            term = np.broadcast_to(self.horizontal_lux(pt.eph, s, getattr(pt.sky, s).altitude_deg), pt.shape)
+            pt.total = pt.total + term
+            sky = sky + term
+        pt.out["sky.horizontal_lux"] = sky  # sky light and twilight on a horizontal plane [lux]
 
 
 def _build_sky(scene, built):

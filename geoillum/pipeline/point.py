@@ -28,6 +28,7 @@ POINT_KEYS = (
     "moon.illuminated_fraction", "moon.bright_limb", "moon.extraterrestrial_lux", "moon.normal_lux",
     "moon.horizontal_lux",
     "stars.extraterrestrial_lux", "stars.normal_lux", "stars.horizontal_lux",
+    "sky.horizontal_lux",
     "total_horizontal_lux",
 )
 
@@ -118,6 +119,7 @@ def evaluate(scene, jd, lat, lon, elev):
     for stage in [s for s in every if not s.diffuse] + [s for s in every if s.diffuse]:
         stage.point(pt)
     out, total = pt.out, pt.total
+    out.setdefault("sky.horizontal_lux", np.zeros(shape))  # no sky stage: no sky light
     out["total_horizontal_lux"] = total
     out["sun.altitude_deg"], out["sun.azimuth_deg"] = sky.sun.altitude_deg, sky.sun.azimuth_deg
     out["moon.altitude_deg"], out["moon.azimuth_deg"] = sky.moon.altitude_deg, sky.moon.azimuth_deg
