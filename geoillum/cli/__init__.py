@@ -26,6 +26,7 @@ SUBCOMMANDS = {
     "preview": ".preview",
     "accuracy": ".accuracy",
     "almanac": ".almanac",
+    "presets": ".presets",
 }
 
 
