@@ -101,7 +101,8 @@ NOT_RUN = ["tests/test_distributed.py", "tests/test_distributed_tiles.py", "test
            "tests/test_user_mistakes.py", "tests/test_point_cli.py", "tests/test_terrain_cli.py",
            "tests/test_file_safety.py", "tests/test_readme.py", "tests/test_config_bounds.py",
            "tests/test_architecture.py",  # (the architecture test reads the source, it runs no code)
-           "tests/test_almanac.py", "tests/test_terrain_almanac.py"]  # (the almanac is not a scoped module)
+           "tests/test_almanac.py", "tests/test_terrain_almanac.py",  # (the almanac is not a scoped module)
+           "tests/test_examples.py", "tests/test_presets.py"]  # (scripts in subprocesses; the CLI listing)
 
 #: the raster property tests of test_hard_cases (random DEMs x scenes, 10-40 s each): kept where
 #: the raster pipeline is what is mutated (surface, terrain); the light models are reached by
