@@ -28,8 +28,10 @@ def units_for(name: str) -> str | None:
     n = name.lower()
     if n.startswith("summary."):
         n = n[len("summary."):]
-    if n.startswith("hours_") or n.endswith("_h"):
+    if n.startswith("hours_") or n.endswith("_h") or ".hours_" in n:
         return "h"
+    if n.endswith("_direct_min"):  # event times: minutes since the summary's events_epoch_utc
+        return "min"
     if n.endswith("lux") or n.endswith(".lux.min") or n.endswith(".lux.mean") or n.endswith(".lux.max"):
         return "lux"
     if n.startswith("luminance") or n.endswith("luminance") or n.endswith("_cd_m2"):

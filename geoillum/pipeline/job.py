@@ -279,6 +279,10 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
                # with tiles the night summary is each tile's own, made when the tile is finished
                night=NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None,
                hours=durations_h(js.jd))
+    if run.night is not None and backend is None and js.plan.timesteps:
+        from .events import NightEvents
+
+        run.events = NightEvents(terrain, cfg.scene, js.plan.timesteps[0].jd)  # per-cell direct-light events
     owner = {k: js.common[k] for k in (safety.OWNER_ATTR, "geoillum:fingerprint")}
     run.previews = Previews(cfg, terrain, js.dem, plan, owner=owner) if out.previews.enabled else None
     run.writer = _open_writer(cfg, js)
@@ -326,6 +330,7 @@ class _Run:
     previews: object = None
     writer: object = None
     gis: object = None
+    events: object = None  #: NightEvents, or None
 
 
 def _open_writer(cfg, js: JobStart):
@@ -380,6 +385,8 @@ def _write_timestep(run: _Run, tp):
     if run.night is not None:
         with stages("summary"):
             run.night.add(channels["total.lux"], float(run.hours[tp.index]))
+            if run.events is not None:
+                run.events.add(tp.jd)
     run.gis.append(name, channels, tp)
     if run.previews is not None:
         with stages("previews"):
@@ -389,9 +396,10 @@ def _write_timestep(run: _Run, tp):
 def _close_writer(run: _Run):
     writer, stages = run.writer, run.stages
     if run.night is not None and len(run.js.plan.timesteps):
+        summary = run.night if run.events is None else run.events.joined(run.night)
         with stages("write"):
-            writer.pixel_type = pixel_types(run.cfg.output.pixel_type, run.night.channels())
-            writer.add_summary(run.night)
+            writer.pixel_type = pixel_types(run.cfg.output.pixel_type, summary.channels())
+            writer.add_summary(summary)
     with stages("write.assemble"):
         if run.js.tiles is not None:
             writer.close(version=__version__, stack_path=run.js.out_path)
