@@ -4,7 +4,8 @@ name: moonlit-planning
 description: >
   Presidential Range, night of 23 to 24 December 2026, every 30 minutes, with the planning
   preset (parallax, refraction, magnitude-based Moon, twilight, airglow, Delta T), terrain
-  shadows and the sky-view factor; a night summary of hours below 1, 10 and 100 mlx.
+  shadows and the sky-view factor; a night summary of hours below 1, 10 and 100 mlx, and per cell
+  when the Moon first and last lights it over the terrain (summary.moon.first_direct_min ...).
 dem:
   path: ../../shared/dem/N44W072.hgt
   bbox: [-71.45, 44.15, -71.15, 44.40]
@@ -22,4 +23,5 @@ output:
   netcdf: true                       # ../outputs/moonlit_planning.nc
   summary:
     thresholds_lux: [0.001, 0.01, 0.1]
+    events: true                     # when the Moon first and last lights each cell, with the terrain
   previews: {times: [2026-12-24T01:30:00Z]}

@@ -104,7 +104,7 @@ def test_a_run_with_a_summary_writes_the_event_layers(tmp_path):
         "dem": {"path": "builtin:jacksboro", "bbox": [-84.30, 36.55, -84.23, 36.61]},
         "times": {"start": "2026-12-24T21:30:00Z", "end": "2026-12-25T00:30:00Z", "step": "15min"},
         "scene": {"preset": "planning", "terrain": {"shadows": True}},
-        "output": {"path": str(tmp_path / "night.exr"), "summary": True}})
+        "output": {"path": str(tmp_path / "night.exr"), "summary": {"events": True}}})
     run_job(cfg, progress=False)
     ds = geoillum.open_stack(tmp_path / "night.exr")
     first, hours = ds["summary.moon.first_direct_min"].values, ds["summary.moon.hours_direct"].values
@@ -113,3 +113,42 @@ def test_a_run_with_a_summary_writes_the_event_layers(tmp_path):
     summary = [h for h in read_exr_headers(tmp_path / "night.exr") if h.get("name") == "summary"][0]
     assert summary["geoillum:events_epoch_utc"] == "2026-12-24T21:30:00Z"
     assert "minutes since events_epoch_utc" in summary["geoillum:events_units"]
+
+
+def test_the_summary_and_sky_view_reach_every_export_with_units(tmp_path):
+    """NetCDF, Zarr and Cloud-Optimized GeoTIFF carry the summary layers (events included) and
+    the sky-view factor, each with its units; the GeoTIFF is a COG (tiled, overviews) with its CRS."""
+    import netCDF4
+    import rasterio
+    import xarray as xr
+
+    from geoillum.config import validate_mapping
+    from geoillum.pipeline.job import run_job
+
+    cfg = validate_mapping({
+        "dem": "builtin:jacksboro",
+        "times": {"start": "2026-12-24T23:00:00Z", "end": "2026-12-25T01:00:00Z", "step": "1h"},
+        "scene": {"preset": "planning", "terrain": {"shadows": True, "sky_view": True}},
+        "output": {"path": str(tmp_path / "n.exr"), "summary": {"events": True}, "netcdf": True, "zarr": True,
+                   "geotiff": True}})
+    run_job(cfg, progress=False)
+    with netCDF4.Dataset(tmp_path / "n.nc") as nc:
+        assert nc["summary.moon.first_direct_min"].units == "min" and nc["summary.hours_below_0.01lux"].units == "h"
+        assert nc["sky_view"].dimensions == ("y", "x") and nc["summary.moon.first_direct_min"].grid_mapping == "spatial_ref"
+    z = xr.open_zarr(tmp_path / "n.zarr")
+    assert z["summary.moon.hours_direct"].attrs["units"] == "h" and "sky_view" in z
+    tif = tmp_path / "n_geotiff" / "n_summary.moon.first_direct_min.tif"
+    with rasterio.open(tif) as src:
+        assert src.crs.to_epsg() == 4326 and src.tags(1)["units"] == "min"
+        assert src.overviews(1) and src.block_shapes[0] == (256, 256)
+        assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+
+
+def test_events_with_tiles_or_a_scheduler_are_refused_by_name(tmp_path):
+    from geoillum.config import validate_mapping
+    from geoillum.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        validate_mapping({"dem": "builtin:jacksboro", "times": ["2026-12-24T23:00:00Z"],
+                          "output": {"path": str(tmp_path / "t.exr"), "summary": {"events": True}, "tiles": True}})
+    assert "output.summary.events" in str(err.value.problems)

@@ -129,6 +129,9 @@ class SummaryModel(pydantic.BaseModel):
     model_config = _FORBID
     enabled: StrictBool = True
     thresholds_lux: Annotated[list[_finite(gt=0)], Field(min_length=1)] = [0.001, 0.01, 0.1]
+    events: StrictBool = Field(False, description="per-cell direct-light events of the Sun and the Moon with the "
+                                                 "terrain: first/last time (minutes since the run's first timestep) "
+                                                 "and hours; in-process runs without tiles")
 
 
 #: the smallest tile side of ``output.tiles.side_cells`` [cells]
@@ -350,6 +353,9 @@ def _tiles_problems(v: OutputModel) -> list[tuple[tuple, str]]:
     pv = v.previews if isinstance(v.previews, bool) else v.previews.enabled
     if pv:
         whole.append("previews")
+    if not isinstance(v.summary, bool) and v.summary.events:
+        problems.append((("output", "summary", "events"), "is not available with output.tiles yet (the events "
+                                                          "need the whole grid's horizons): set events: false"))
     for k in whole:
         problems.append((("output", k), "is not available with output.tiles (it needs the whole grid in one "
                                         "process): remove it or turn output.tiles off; to export tiles, mosaic "

@@ -49,6 +49,9 @@ def stage_inputs(cfg, dem, geom, stages, *, k_norm, cache, chunk, kill_once=None
     scene = cfg.scene
     pipeline = as_pipeline(scene)
     refuse_unsupported(scene)
+    if cfg.output.summary.enabled and cfg.output.summary.events:
+        raise InputError("output.summary.events: the event layers are not computed on a scheduler yet; "
+                         "run without --scheduler, or set events: false")
     ny, nx = dem.shape
     dx_rows = row_dx_m(np.asarray(geom["dx_m"].values, dtype=np.float64), ny)
     dy_mean = float(np.mean(np.asarray(geom["dy_m"].values, dtype=np.float64)))

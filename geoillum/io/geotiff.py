@@ -20,19 +20,20 @@ __all__ = ["write_geotiff", "write_geotiffs"]
 
 
 def write_geotiff(path, array: np.ndarray, *, georef: Georef, tags: Mapping[str, str] | None = None) -> pathlib.Path:
-    """Write one layer as a float32, deflate-compressed GeoTIFF, nodata NaN (atomic)."""
+    """Write one layer as a float32, deflate-compressed Cloud-Optimized GeoTIFF, nodata NaN, its
+    units as a band tag (atomic)."""
     import rasterio
+    from rasterio._err import CPLE_BaseError
     from rasterio.crs import CRS
     from rasterio.transform import Affine
 
     check_layer(pathlib.Path(path).name, array, georef)
+    # a Cloud-Optimized GeoTIFF: tiled, overviews, the COG layout (GDAL's COG driver)
     profile = {
-        "driver": "GTiff", "width": georef.width, "height": georef.height, "count": 1,
+        "driver": "COG", "width": georef.width, "height": georef.height, "count": 1,
         "dtype": "float32", "crs": CRS.from_wkt(georef.crs_wkt), "transform": Affine(*georef.affine),
-        "nodata": np.nan, "compress": "deflate", "predictor": 3,
+        "nodata": np.nan, "compress": "deflate", "predictor": 3, "blocksize": 256, "overviews": "auto",
     }
-    if georef.width >= 256 and georef.height >= 256:
-        profile.update(tiled=True, blockxsize=256, blockysize=256)
     final = pathlib.Path(path)
     with atomic_path(final) as tmp:
         try:
@@ -40,7 +41,11 @@ def write_geotiff(path, array: np.ndarray, *, georef: Georef, tags: Mapping[str,
                 dst.write(np.asarray(array, dtype=np.float32), 1)
                 if tags:
                     dst.update_tags(**{k: str(v) for k, v in tags.items()})
-        except (rasterio.errors.RasterioError, OSError) as exc:  # "Write failed" on a full disk: no errno
+                units = units_for(str((tags or {}).get("layer", final.stem)))
+                if units:
+                    dst.update_tags(1, units=units)
+        except (rasterio.errors.RasterioError, OSError, CPLE_BaseError) as exc:  # a full disk: "Write failed" or
+            # (the COG driver, writing at close) "IO error writing tag data": no errno
             raise write_error(final, "GeoTIFF", exc, needed_bytes=4 * georef.width * georef.height) from exc
         why = _incomplete(tmp)
         if why is not None:

@@ -147,6 +147,18 @@ class NetCDFAppender(_Atomic):
         v.setncatts(variable_attrs(name, self.var_attrs.get(name)))
         return v
 
+    def add_static(self, layers: Mapping[str, np.ndarray]) -> None:
+        """More ``(y, x)`` layers (a run's night summary, written after its timesteps)."""
+        try:
+            for name, arr in layers.items():
+                check_layer(name, arr, self.georef)
+                v = self._create(name, ("y", "x"))
+                v[:, :] = np.asarray(arr, dtype=np.float32)
+        except BaseException as exc:
+            err = _failed(self.path, "NetCDF", exc, 4 * self.georef.height * self.georef.width * len(layers))
+            self._abort()
+            _reraise(err, exc)
+
     def append(self, time, layers: Mapping[str, np.ndarray], coords: Mapping[str, float] | None = None) -> None:
         """Append one timestep: ``layers`` (ny, nx) and per-time scalars ``coords``."""
         nc = self.nc
@@ -268,6 +280,24 @@ class ZarrAppender(_Atomic):
             else:
                 ds.to_zarr(str(self.tmp), append_dim="time", consolidated=True, **kw)
             self._n += 1
+        except BaseException as exc:
+            err = _failed(self.path, "Zarr store", exc, 4 * self.georef.height * self.georef.width * len(layers))
+            remove_path(self.tmp)
+            _reraise(err, exc)
+
+    def add_static(self, layers: Mapping[str, np.ndarray]) -> None:
+        """More ``(y, x)`` layers after the timesteps (a run's night summary)."""
+        import xarray as xr
+
+        try:
+            for name, arr in layers.items():
+                check_layer(name, arr, self.georef)
+            ds = xr.Dataset({n: (("y", "x"), np.asarray(a, dtype=np.float32), variable_attrs(n, self.var_attrs.get(n)))
+                             for n, a in layers.items()}, attrs=self.attrs)
+            for n in ds.data_vars:
+                ds[n].encoding["grid_mapping"] = ds[n].attrs.pop("grid_mapping")
+            ds.to_zarr(str(self.tmp), mode="a", consolidated=True,
+                       **({} if self.zarr_format is None else {"zarr_format": self.zarr_format}))
         except BaseException as exc:
             err = _failed(self.path, "Zarr store", exc, 4 * self.georef.height * self.georef.width * len(layers))
             remove_path(self.tmp)

@@ -55,6 +55,13 @@ def _sees(terrain, pipeline, source, jd, rows, cols):
     return up
 
 
+def event_channel_names(scene) -> list[str]:
+    """The layers :class:`NightEvents` writes for ``scene`` (its Sun and Moon stages)."""
+    pipeline = as_pipeline(scene)
+    return [f"{s}.{what}" for s in ("sun", "moon") if pipeline.stage(s) is not None
+            for what in ("first_direct_min", "last_direct_min", "hours_direct")]
+
+
 class NightEvents:
     """Accumulates the events of the run's timesteps (in time order) on prepared terrain."""
 

@@ -24,9 +24,9 @@ from ..io import safety
 from ..io.part_names import part_name_for_time
 from ..io.space import needs_space
 from .prepare import coarse_grid, load_dem, prepare_terrain, row_dx_m  # noqa: F401  (the job's API)
-from .parts import (NOT_FINGERPRINTED, complete_channels, fingerprint, part_attrs,  # noqa: F401
-                    stack_up_to_date, written_layers)
-from .job_outputs import GisExports, Previews, Progress, nearest_steps, pixel_types, read_back
+from .parts import (NOT_FINGERPRINTED, complete_channels, fingerprint, output_targets,  # noqa: F401
+                    part_attrs, stack_up_to_date, written_layers)
+from .job_outputs import GisExports, Previews, Progress, pixel_types, read_back
 
 
 
@@ -152,31 +152,6 @@ def start_job(cfg, stages: Stages, *, dry_run: bool = False) -> JobStart:
     return js
 
 
-def output_targets(cfg, js: JobStart) -> list:
-    """Every path this run writes (:mod:`geoillum.io.safety`): the stack or its per-timestep
-    files, the exports, each GeoTIFF and preview PNG."""
-    from ..io.exr import file_token_for_part
-
-    out, plan = cfg.output, js.plan
-    stamps = [part_name_for_time(jd_to_iso(tp.jd)) for tp in plan.timesteps]
-    tokens = ["terrain"] + [file_token_for_part(n) for n in stamps]
-    if out.summary.enabled and stamps:
-        tokens.append("summary")
-    pngs = []
-    if out.previews.enabled:
-        want = set(range(len(stamps))) if out.previews.times in (None, "all") else nearest_steps(out.previews.times, plan)
-        pngs = [f"{plan.timesteps[i].time_utc.replace(':', '-')}.png" for i in sorted(want)]
-        if out.previews.contact_sheet and len(pngs) > 1:
-            pngs.append("contact_sheet.png")
-    targets = safety.run_targets(cfg, tuple(tokens), tuple(pngs))
-    if out.geotiff:
-        stem = pathlib.Path(out.path).stem
-        layers = list(dict.fromkeys(written_layers(out, plan) + ["total.lux"]))
-        targets += safety.geotiff_targets(out.geotiff, [f"{stem}_{layer}_{file_token_for_part(n)}.tif"
-                                                        for n in stamps for layer in layers])
-    return targets
-
-
 def horizon_block(scene, geom, ny: int) -> int:
     """Side of this run's global horizon block lattice [cells] (:mod:`geoillum.pipeline.tiling`)."""
     from . import tiling
@@ -279,7 +254,7 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
                # with tiles the night summary is each tile's own, made when the tile is finished
                night=NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None,
                hours=durations_h(js.jd))
-    if run.night is not None and backend is None and js.plan.timesteps:
+    if run.night is not None and out.summary.events and backend is None and js.plan.timesteps:
         from .events import NightEvents
 
         run.events = NightEvents(terrain, cfg.scene, js.plan.timesteps[0].jd)  # per-cell direct-light events
@@ -400,6 +375,7 @@ def _close_writer(run: _Run):
         with stages("write"):
             writer.pixel_type = pixel_types(run.cfg.output.pixel_type, summary.channels())
             writer.add_summary(summary)
+            run.gis.add_summary(summary.channels())
     with stages("write.assemble"):
         if run.js.tiles is not None:
             writer.close(version=__version__, stack_path=run.js.out_path)

@@ -31,6 +31,8 @@ class GisExports:
         self.geotiff_dir = None
         base = pathlib.Path(out.path)
         static = {"elevation": terrain.elevation_m, "slope_deg": terrain.slope_deg, "aspect_deg": terrain.aspect_deg}
+        if getattr(terrain, "sky_view", None) is not None:
+            static["sky_view"] = terrain.sky_view
         gattrs = {k.replace("geoillum:", "geoillum_"): v for k, v in attrs.items()}
         if out.netcdf:
             p = base.with_suffix(".nc") if out.netcdf is True else pathlib.Path(out.netcdf)
@@ -65,6 +67,21 @@ class GisExports:
             for layer, arr in channels.items():
                 p = self.geotiff_dir / f"{self.stem}_{layer}_{file_token_for_part(name)}.tif"
                 gis.write_geotiff(p, arr, georef=self.georef, tags={"time": name, "layer": layer, **self.owner})
+                self.written.append(str(p))
+
+    def add_summary(self, channels):
+        """The night summary's layers (``summary.<layer>``, (y, x)) in every export."""
+        if not self.active:
+            return
+        layers = {f"summary.{k}": v for k, v in channels.items()}
+        for it in self.items:
+            it.add_static(layers)
+        if self.geotiff_dir is not None:
+            from ..io import gis
+
+            for layer, arr in layers.items():
+                p = self.geotiff_dir / f"{self.stem}_{layer}.tif"
+                gis.write_geotiff(p, arr, georef=self.georef, tags={"layer": layer, **self.owner})
                 self.written.append(str(p))
 
     def abort(self):

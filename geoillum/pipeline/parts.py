@@ -103,3 +103,40 @@ def part_attrs(tp, skipped):
         "geoillum:sources": ",".join(tp.sources + tp.diffuse),
         "geoillum:skipped": json.dumps({s: r for s, r in skipped}),
     }
+
+
+def output_targets(cfg, js) -> list:
+    """Every path this run writes (:mod:`geoillum.io.safety`): the stack or its per-timestep
+    files, the exports, each GeoTIFF and preview PNG."""
+    import pathlib
+
+    from ..astro.timescale import jd_to_iso
+    from ..io.exr import file_token_for_part
+    from ..io.part_names import part_name_for_time
+    from .job_outputs import nearest_steps
+
+    out, plan = cfg.output, js.plan
+    stamps = [part_name_for_time(jd_to_iso(tp.jd)) for tp in plan.timesteps]
+    tokens = ["terrain"] + [file_token_for_part(n) for n in stamps]
+    if out.summary.enabled and stamps:
+        tokens.append("summary")
+    pngs = []
+    if out.previews.enabled:
+        want = set(range(len(stamps))) if out.previews.times in (None, "all") else nearest_steps(out.previews.times, plan)
+        pngs = [f"{plan.timesteps[i].time_utc.replace(':', '-')}.png" for i in sorted(want)]
+        if out.previews.contact_sheet and len(pngs) > 1:
+            pngs.append("contact_sheet.png")
+    targets = safety.run_targets(cfg, tuple(tokens), tuple(pngs))
+    if out.geotiff:
+        stem = pathlib.Path(out.path).stem
+        layers = list(dict.fromkeys(written_layers(out, plan) + ["total.lux"]))
+        names = [f"{stem}_{layer}_{file_token_for_part(n)}.tif" for n in stamps for layer in layers]
+        if out.summary.enabled and stamps:  # the night summary's layers (and its events) too
+            from ..io.exr import NightSummary
+            from .events import event_channel_names
+
+            summary = NightSummary(out.summary.thresholds_lux).channel_names() + \
+                (event_channel_names(cfg.scene) if out.summary.events else [])
+            names += [f"{stem}_summary.{layer}.tif" for layer in summary]
+        targets += safety.geotiff_targets(out.geotiff, names)
+    return targets
