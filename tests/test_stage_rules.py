@@ -124,3 +124,15 @@ def test_unregistering_twice_or_what_was_never_registered_is_harmless():
     unregister_stage(build, options=opts, accuracy=("glow_c", None))  # no family was registered
     unregister_stage(build, options=opts, accuracy=("glow_c", None))
     assert LIGHT_STAGES == before and "glow_c.on" not in OPTIONS and "glow_c" not in STAGE_ACCURACY
+
+
+@pytest.mark.parametrize("time", ["2026-12-24T16:45:00Z", "2026-12-24T12:00:00Z"])
+def test_the_point_terms_add_up_to_the_total(time):
+    """Every light stage reports its horizontal term at a point, the sky stage included, and the
+    terms are the total (so no stage adds light that no column shows)."""
+    import geoillum
+
+    ds = geoillum.illuminate_point(time, 46.5, 8.0, preset="planning")
+    parts = sum(float(ds[f"{s}.horizontal_lux"][0]) for s in ("sun", "moon", "stars", "sky"))
+    assert float(ds["sky.horizontal_lux"][0]) > 0.0
+    assert parts == pytest.approx(float(ds["total_horizontal_lux"][0]), rel=1e-12)
