@@ -28,12 +28,13 @@ def units_for(name: str) -> str | None:
     n = name.lower()
     if n.startswith("summary."):
         n = n[len("summary."):]
-    if n.startswith("hours_") or n.endswith("_h") or ".hours_" in n:
+    if n.startswith("hours_") or n.endswith(("_h", ".hours")) or ".hours_" in n:
         return "h"
-    if n.endswith("_direct_min"):  # event times: minutes since the summary's events_epoch_utc
-        return "min"
-    if n.endswith("lux") or n.endswith(".lux.min") or n.endswith(".lux.mean") or n.endswith(".lux.max"):
+    if n.endswith("lux") or n.endswith((".lux.min", ".lux.mean", ".lux.max", ".lux.dark_min", ".lux.dark_mean",
+                                         ".lux.dark_max")):
         return "lux"
+    if n.endswith(("_direct_min", ".start_min", ".end_min")):  # minutes since the run's first timestep
+        return "min"
     if n.startswith("luminance") or n.endswith("luminance") or n.endswith("_cd_m2"):
         return "cd m-2"
     if n.endswith("_deg"):

@@ -89,6 +89,8 @@ class TileSet:
     hours : tuple of float — hours each timestep stands for (night summary weights) [h].
     thresholds_lux : tuple of float or None — night summary thresholds [lux]; None: no summary.
     fingerprint, attributes, pixel_type, compression, layers — as the single-stack writer's.
+    dark : tuple of bool — per timestep, whether it is in the night's dark part (the summary's
+        dark-part statistics and darkest windows, :class:`geoillum.io.summary.NightSummary`).
     """
 
     folder: str
@@ -103,6 +105,7 @@ class TileSet:
     pixel_type: str
     compression: str
     layers: tuple
+    dark: tuple = ()  #: per timestep: in the night's dark part (the Sun below −18° at the centre)
 
     @property
     def shape(self):
@@ -267,9 +270,11 @@ class TileStack:
             raise OutputError(f"tile {self.name}: parts {missing!r} are missing from {str(self.cache)!r}; "
                               "run the same command again to compute them")
         if SUMMARY_PART in self.tiles.parts and not w.has_part(SUMMARY_PART):
-            night = NightSummary(self.tiles.thresholds_lux)
-            for p, h in zip(timed, self.tiles.hours):
-                night.add(_read_channel(w.part_path(p), "total.lux"), float(h))
+            night = NightSummary(self.tiles.thresholds_lux, windows=True)
+            jd0 = self.tiles.jd[0] if self.tiles.jd else 0.0
+            for p, h, jd, dark in zip(timed, self.tiles.hours, self.tiles.jd, self.tiles.dark):
+                night.add(_read_channel(w.part_path(p), "total.lux"), float(h), time_min=(jd - jd0) * 1440.0,
+                          dark=dark)
             channels = night.channels()
             from .exr import fit_pixel_types
 

@@ -64,6 +64,16 @@ class RunSummary:
 
 
 # ------------------------------------------------------------------------------ the job
+#: the night's dark part, for the summary's dark-part statistics: the Sun below this at the
+#: tile centre (astronomical night) [deg]
+DARK_SUN_ALTITUDE_DEG = -18.0
+
+
+def is_dark(tp) -> bool:
+    """Whether a timestep is in the night's dark part (:data:`DARK_SUN_ALTITUDE_DEG`)."""
+    return bool(tp.centre.get("sun_altitude_deg", 0.0) < DARK_SUN_ALTITUDE_DEG)
+
+
 def durations_h(jd: np.ndarray) -> np.ndarray:
     """Hours each timestep stands for (midpoint rule); one timestep stands for 0 h."""
     jd = np.asarray(jd, dtype=np.float64)
@@ -178,7 +188,7 @@ def tile_set(cfg, js: JobStart):
                    hours=tuple(float(hours[tp.index]) for tp in plan.timesteps),
                    thresholds_lux=tuple(out.summary.thresholds_lux) if night else None, fingerprint=js.fp,
                    attributes=dict(js.common), pixel_type=out.pixel_type, compression=out.compression,
-                   layers=tuple(written_layers(out, plan)))
+                   layers=tuple(written_layers(out, plan)), dark=tuple(is_dark(tp) for tp in plan.timesteps))
 
 
 def run_job(cfg, *, dry_run: bool = False, progress: bool = True, stream=None, backend=None) -> RunSummary:
@@ -252,7 +262,8 @@ def _run_started(cfg, js: JobStart, summary: RunSummary, stages: Stages, t0: flo
     run = _Run(cfg=cfg, js=js, terrain=terrain, stages=stages, summary=summary, backend=backend,
                layers=written_layers(out, plan), c=as_pipeline(cfg.scene).atmosphere.extinction_coefficient(),
                # with tiles the night summary is each tile's own, made when the tile is finished
-               night=NightSummary(out.summary.thresholds_lux) if out.summary.enabled and tiles is None else None,
+               night=NightSummary(out.summary.thresholds_lux, windows=True) if out.summary.enabled and tiles is None
+               else None,
                hours=durations_h(js.jd))
     if run.night is not None and out.summary.events and backend is None and js.plan.timesteps:
         from .events import NightEvents
@@ -359,7 +370,8 @@ def _write_timestep(run: _Run, tp):
         summary.computed.append(tp.time_utc)
     if run.night is not None:
         with stages("summary"):
-            run.night.add(channels["total.lux"], float(run.hours[tp.index]))
+            run.night.add(channels["total.lux"], float(run.hours[tp.index]),
+                          time_min=(tp.jd - js.plan.timesteps[0].jd) * 1440.0, dark=is_dark(tp))
             if run.events is not None:
                 run.events.add(tp.jd)
     run.gis.append(name, channels, tp)

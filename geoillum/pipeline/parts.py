@@ -135,7 +135,7 @@ def output_targets(cfg, js) -> list:
             from ..io.exr import NightSummary
             from .events import event_channel_names
 
-            summary = NightSummary(out.summary.thresholds_lux).channel_names() + \
+            summary = NightSummary(out.summary.thresholds_lux, windows=True).channel_names() + \
                 (event_channel_names(cfg.scene) if out.summary.events else [])
             names += [f"{stem}_summary.{layer}.tif" for layer in summary]
         targets += safety.geotiff_targets(out.geotiff, names)
