@@ -40,6 +40,7 @@ date keeps its microseconds); ``numpy.float32`` values as EXR ``float``.
 """
 from __future__ import annotations
 
+import json
 import pathlib
 import shutil
 from collections.abc import Mapping
@@ -51,6 +52,7 @@ from .atomic import atomic_path, check_writable_folder
 from .exr_assemble import (COMPRESSIONS, NO_WRITE_TIME, assemble_multipart, check_choice, exr_output,
                            finish_exr)
 from .exr_header import incomplete, patch_doubles, read_exr_headers, read_header_attrs, set_attributes
+from .cf import units_for
 from .georef import Georef
 from .space import write_error
 from .part_names import (PART_ATTR, SUMMARY_PART, TERRAIN_PART, file_token_for_part, part_name_for_time, time_from_part_name)
@@ -76,6 +78,8 @@ __all__ = [
 
 
 LAYOUTS = ("multipart", "per-timestep")
+#: per-part attribute: JSON {channel: CF/UDUNITS units} (``open_stack`` sets them on its variables)
+UNITS_ATTR = "geoillum:units"
 PIXEL_TYPES = ("float", "half")
 
 
@@ -290,8 +294,10 @@ class ExrStackWriter:
 
     def write_part(self, name: str, channels: Mapping[str, np.ndarray],
                    attributes: Mapping[str, object] | None = None) -> pathlib.Path:
+        units = {c: u for c in channels if (u := units_for(c if name != SUMMARY_PART else f"summary.{c}"))}
         p = write_part_file(self.part_path(name), name, channels, georef=self.georef,
-                            attributes={**self.attributes, **(attributes or {})},
+                            attributes={**self.attributes, UNITS_ATTR: json.dumps(units, sort_keys=True),
+                                        **(attributes or {})},
                             pixel_type=self.pixel_type, compression=self.compression)
         self._parts[name] = p
         return p

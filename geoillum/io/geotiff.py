@@ -44,6 +44,7 @@ def write_geotiff(path, array: np.ndarray, *, georef: Georef, tags: Mapping[str,
                 units = units_for(str((tags or {}).get("layer", final.stem)))
                 if units:
                     dst.update_tags(1, units=units)
+                    dst.set_band_unit(1, units)  # GDAL's unit type (gdalinfo, QGIS)
         except (rasterio.errors.RasterioError, OSError, CPLE_BaseError) as exc:  # a full disk: "Write failed" or
             # (the COG driver, writing at close) "IO error writing tag data": no errno
             raise write_error(final, "GeoTIFF", exc, needed_bytes=4 * georef.width * georef.height) from exc

@@ -257,9 +257,11 @@ class ZarrAppender(_Atomic):
         # appends must repeat the global attrs: to_zarr(append_dim=...) rewrites them
         ds = xr.Dataset(data, coords=cds, attrs=self.attrs)
         ds["time"].attrs.update({"standard_name": "time", "long_name": "time (UTC)", "axis": "T"})
-        # grid_mapping is a CF encoding attribute for xarray: move it to encoding.
+        # grid_mapping is a CF encoding attribute for xarray: move it to encoding; GDAL's Zarr
+        # driver reads the CRS from each array's _CRS attribute (it does not follow grid_mapping)
         for n in ds.data_vars:
             ds[n].encoding["grid_mapping"] = ds[n].attrs.pop("grid_mapping")
+            ds[n].attrs["_CRS"] = {"wkt": g.crs_wkt}
         return ds
 
     def append(self, time, layers: Mapping[str, np.ndarray], coords: Mapping[str, float] | None = None) -> None:
@@ -296,6 +298,7 @@ class ZarrAppender(_Atomic):
                              for n, a in layers.items()}, attrs=self.attrs)
             for n in ds.data_vars:
                 ds[n].encoding["grid_mapping"] = ds[n].attrs.pop("grid_mapping")
+                ds[n].attrs["_CRS"] = {"wkt": self.georef.crs_wkt}  # for GDAL (see _frame)
             ds.to_zarr(str(self.tmp), mode="a", consolidated=True,
                        **({} if self.zarr_format is None else {"zarr_format": self.zarr_format}))
         except BaseException as exc:

@@ -144,6 +144,16 @@ def _common_georef(parts) -> Georef:
     return georef
 
 
+UNITS_ATTR = "geoillum:units"  #: (the writer's, geoillum.io.exr.UNITS_ATTR)
+
+
+def _units(h) -> dict:
+    """{channel: units} of a part header (stacks written before units were recorded: {})."""
+    import json
+
+    return json.loads(h[UNITS_ATTR].value) if UNITS_ATTR in h else {}
+
+
 def _channel_names(h):
     return [c for c, _ in h["channels"].value]
 
@@ -154,10 +164,11 @@ def _read_timesteps(timed, georef, data_vars, tcoords, attrs):
     ny, nx = georef.height, georef.width
     for k, (_, name, f, i, h) in enumerate(timed):
         got, pixels = _read_part_pixels(f, i, len(_channel_names(h)))
+        units = _units(h)
         for j, ch in enumerate(got):
             if ch not in data_vars:
                 data_vars[ch] = (("time", "y", "x"), np.full((len(timed), ny, nx), np.nan, np.float32),
-                                 {"grid_mapping": "spatial_ref"})
+                                 {"grid_mapping": "spatial_ref", **({"units": units[ch]} if ch in units else {})})
             data_vars[ch][1][k] = pixels[:, :, j]
         del pixels
         for an, a in h.items():
@@ -165,7 +176,7 @@ def _read_timesteps(timed, georef, data_vars, tcoords, attrs):
                 key = _short(an)
                 arr = tcoords.setdefault(key, np.full(len(timed), np.nan))
                 arr[k] = a.value
-            elif an.startswith("geoillum:") and a.type == "string" and an not in (PART_ATTR, "geoillum:time"):
+            elif an.startswith("geoillum:") and a.type == "string" and an not in (PART_ATTR, "geoillum:time", UNITS_ATTR):
                 attrs.setdefault(_short(an), a.value)
 
 
@@ -175,8 +186,9 @@ def _read_other_parts(parts, data_vars, attrs):
         if time_from_part_name(name) is not None:
             continue
         got, pixels = _read_part_pixels(f, i, len(_channel_names(h)))
+        units = _units(h)
         part_attrs = {_short(an): a.value for an, a in h.items()
-                      if an.startswith("geoillum:") and an != PART_ATTR and a.type in NUMERIC + ("string",)}
+                      if an.startswith("geoillum:") and an not in (PART_ATTR, UNITS_ATTR) and a.type in NUMERIC + ("string",)}
         for j, ch in enumerate(got):
             var = ch if name == TERRAIN_PART else f"{name}.{ch}"
             if var in data_vars:
@@ -184,6 +196,8 @@ def _read_other_parts(parts, data_vars, attrs):
             va = {"grid_mapping": "spatial_ref"}
             if name != TERRAIN_PART:
                 va.update(part_attrs)
+            if ch in units:
+                va["units"] = units[ch]
             data_vars[var] = (("y", "x"), np.ascontiguousarray(pixels[:, :, j]), va)
         del pixels
         if name == TERRAIN_PART:
