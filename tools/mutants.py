@@ -104,7 +104,7 @@ NOT_RUN = ["tests/test_distributed.py", "tests/test_distributed_tiles.py", "test
            "tests/test_almanac.py", "tests/test_terrain_almanac.py",  # (the almanac is not a scoped module)
            "tests/test_examples.py", "tests/test_presets.py",  # (scripts in subprocesses; the CLI listing)
            "tests/test_night_events.py", "tests/test_night_windows.py",  # (events, windows: not scoped modules)
-           "tests/test_gdal_exports.py"]  # (gdalinfo in subprocesses)
+           "tests/test_gdal_exports.py", "tests/test_honest_previews.py"]  # (gdalinfo; pyvista)
 
 #: the raster property tests of test_hard_cases (random DEMs x scenes, 10-40 s each): kept where
 #: the raster pipeline is what is mutated (surface, terrain); the light models are reached by

@@ -55,6 +55,12 @@ M_PER_DEG_LON = 111_320.0
 LUX_FLOOR = 1e-4
 #: colour bar title
 COLORBAR_TITLE = "log10 illuminance [lux]"
+#: one colour scale for every frame of a run: 0.1 mlx (a moonless overcast night) to 100 klx
+#: (the Sun high in a clear sky) [log10 lux]; a darker scene can never look brighter
+RUN_CLIM = (-4.0, 5.0)
+#: reference levels marked on the colour bar [lux] (USNO Circular 171; the AMS Glossary)
+REFERENCE_LEVELS_LUX = {"sunlight": 1.0e5, "civil twilight": 3.4, "full Moon": 0.25, "quarter Moon": 0.01,
+                        "starlight": 7.0e-4}
 #: colours of the source arrows
 SUN_COLOR = "#ffc21a"   # gold
 MOON_COLOR = "#a8d8ff"  # light blue
@@ -227,7 +233,7 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
         p.set_background(BACKGROUND[0], top=BACKGROUND[1])
         p.add_mesh(grid, scalars="log_lux", cmap=CMAP, clim=(lo, hi), nan_color=NAN_COLOR,
                    smooth_shading=True, ambient=0.35, diffuse=0.75, specular=0.0,
-                   show_scalar_bar=False)
+                   show_scalar_bar=False, annotations=_reference_marks(lo, hi))
         _colour_bar(p, lo, hi, width, height, fs, font)
         notes = _draw_sources(p, (("Sun", sun_enu, SUN_COLOR), ("Moon", moon_enu, MOON_COLOR)),
                               np.array([0.0, 0.0, zmax + 0.02 * extent]), extent, fs, font)
@@ -243,6 +249,20 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
     finally:
         p.close()
     return _save_png(img, path, owner)
+
+
+def _reference_marks(lo, hi) -> dict:
+    """The colour bar's reference levels inside [lo, hi] (log10 lux): {value: label}."""
+    return {math.log10(v): f"{name} {_lux_text(v)}" for name, v in REFERENCE_LEVELS_LUX.items()
+            if lo <= math.log10(v) <= hi}
+
+
+def _lux_text(v: float) -> str:
+    """1e5 -> '100 klx', 3.4 -> '3.4 lx', 7e-4 -> '0.7 mlx'."""
+    for scale, unit in ((1e3, "klx"), (1.0, "lx"), (1e-3, "mlx")):
+        if v >= scale:
+            return f"{v / scale:g} {unit}"
+    return f"{v * 1e6:g} µlx"
 
 
 def _checked_inputs(elevation_m, lux, x, y, vertical_exaggeration, lux_floor):

@@ -123,7 +123,7 @@ class Previews:
 
     def add(self, tp, channels):
         from ..astro.coordinates import altaz_to_enu
-        from ..io.preview import render_preview
+        from ..io.preview import RUN_CLIM, render_preview
 
         if self.want is not None and tp.index not in self.want:
             return
@@ -136,7 +136,7 @@ class Previews:
         render_preview(self.terrain.elevation_m, channels["total.lux"], x=self.x, y=self.y,
                        crs_is_geographic=self.geographic, lat0_deg=self.terrain.centre_lat_deg,
                        sun_enu=sun, moon_enu=moon, title=title, path=p, vertical_exaggeration=self.exaggeration,
-                       owner=self.owner)
+                       owner=self.owner, clim=RUN_CLIM)  # one scale for the run: darker never looks brighter
         self.pngs.append(p)
         self.labels.append(tp.time_utc)
 
