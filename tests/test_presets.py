@@ -38,9 +38,10 @@ def test_shipped_configs_with_daylight_have_sky_light(name):
     from geoillum.pipeline.engine import Stages
     from geoillum.pipeline.job import start_job
 
-    cfg = load_config(CONFIGS / name)
+    cfg = load_config(CONFIGS / name, check_files=False)
     if any(not p.startswith("builtin:") and not pathlib.Path(p).exists() for p in cfg.dem_paths):
         pytest.skip(f"{name}: its DEM is in ../shared, absent here (a user's fresh clone)")
+    cfg = load_config(CONFIGS / name)
     js = start_job(cfg, Stages(), dry_run=True)
     daylight = any("sun" in tp.sources for tp in js.plan.timesteps)
     if daylight:
