@@ -237,6 +237,7 @@ def render_preview(elevation_m: np.ndarray, lux: np.ndarray, *, x: np.ndarray, y
         _colour_bar(p, lo, hi, width, height, fs, font)
         notes = _draw_sources(p, (("Sun", sun_enu, SUN_COLOR), ("Moon", moon_enu, MOON_COLOR)),
                               np.array([0.0, 0.0, zmax + 0.02 * extent]), extent, fs, font)
+        _north_and_scale(p, east, north, zmax, fs, font)
         if notes:  # upper left, under the title
             p.add_text("\n".join(notes), font_size=fs(11), color=BELOW_COLOR, font_file=font,
                        position=(int(12 * f), int(height - (56 + 22 * len(notes)) * f)))
@@ -363,6 +364,30 @@ def _draw_sources(p, sources, start, extent, fs, font) -> list:
                            text_color=color, shape_color="#1d2330", shape_opacity=0.6,
                            show_points=False, always_visible=True, bold=True)
     return notes
+
+
+def _north_and_scale(p, east, north, zmax, fs, font):
+    """A north arrow (grid north) at the far-left corner and a scale bar along the near edge, on
+    the terrain's top level, with their labels."""
+    import pyvista as pv
+
+    w, h = float(np.ptp(east)), float(np.ptp(north))
+    x0, y0, z = float(east.min()), float(north.min()), zmax * 1.02
+    length = 0.15 * h
+    arrow = pv.Arrow(start=(x0 + 0.05 * w, y0 + 0.75 * h, z), direction=(0.0, 1.0, 0.0), scale=length,
+                     tip_length=0.3, tip_radius=0.08, shaft_radius=0.025)
+    p.add_mesh(arrow, color="white")
+    p.add_point_labels(np.array([[x0 + 0.05 * w, y0 + 0.75 * h + 1.1 * length, z]]), ["N"], font_size=fs(16),
+                       font_file=font, text_color="white", shape_opacity=0.0, show_points=False,
+                       always_visible=True, bold=True)
+    bar = 10 ** math.floor(math.log10(max(0.25 * w, 1.0)))  # a round length, about a quarter of the width [m]
+    bar *= 5 if 5 * bar <= 0.4 * w else 2 if 2 * bar <= 0.4 * w else 1
+    start = np.array([x0 + 0.05 * w, y0 - 0.04 * h, z])
+    p.add_mesh(pv.Line(start, start + np.array([bar, 0.0, 0.0])), color="white", line_width=5)
+    label = f"{bar / 1000:g} km" if bar >= 1000 else f"{bar:g} m"
+    p.add_point_labels(np.array([start + np.array([0.5 * bar, -0.05 * h, 0.0])]), [label], font_size=fs(14),
+                       font_file=font, text_color="white", shape_opacity=0.0, show_points=False,
+                       always_visible=True)
 
 
 def _place_camera(p, extent, zmax):

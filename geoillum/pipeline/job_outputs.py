@@ -102,6 +102,25 @@ class GisExports:
         return out
 
 
+def _local_time(time_utc: str, timezone) -> str:
+    """`` (14:00 CEST)`` beside a UTC time when the config names a timezone, else ``""``."""
+    if not timezone:
+        return ""
+    import datetime as _dt
+
+    utc = _dt.datetime.fromisoformat(time_utc.replace("Z", "+00:00"))
+    try:
+        import zoneinfo
+
+        local = utc.astimezone(zoneinfo.ZoneInfo(str(timezone)))
+    except (ValueError, KeyError, ImportError, zoneinfo.ZoneInfoNotFoundError):
+        from ..config.times import timezone_offset_h
+
+        local = utc + _dt.timedelta(hours=timezone_offset_h(str(timezone), utc.replace(tzinfo=None)))
+        return f" ({local:%H:%M} local)"
+    return f" ({local:%H:%M} {local.tzname()})"
+
+
 class Previews:
     def __init__(self, cfg, terrain, dem, plan, owner=None):
         self.cfg = cfg
@@ -120,6 +139,7 @@ class Previews:
         self.pngs, self.labels = [], []
         self.exaggeration = pv.vertical_exaggeration
         self.contact = pv.contact_sheet
+        self.timezone = cfg.times.get("timezone") if isinstance(cfg.times, dict) else None
 
     def add(self, tp, channels):
         from ..astro.coordinates import altaz_to_enu
@@ -130,8 +150,8 @@ class Previews:
         c = tp.centre
         sun = tuple(altaz_to_enu(c["sun_altitude_deg"], c["sun_azimuth_deg"]).tolist())
         moon = tuple(altaz_to_enu(c["moon_altitude_deg"], c["moon_azimuth_deg"]).tolist())
-        title = (f"{tp.time_utc}   Sun {c['sun_altitude_deg']:+.1f}°   Moon {c['moon_altitude_deg']:+.1f}° "
-                 f"({100 * c['moon_fraction']:.0f}% lit)")
+        title = (f"{tp.time_utc}{_local_time(tp.time_utc, self.timezone)}   Sun {c['sun_altitude_deg']:+.1f}°   "
+                 f"Moon {c['moon_altitude_deg']:+.1f}° ({100 * c['moon_fraction']:.0f}% lit)")
         p = self.dir / f"{tp.time_utc.replace(':', '-')}.png"
         render_preview(self.terrain.elevation_m, channels["total.lux"], x=self.x, y=self.y,
                        crs_is_geographic=self.geographic, lat0_deg=self.terrain.centre_lat_deg,
