@@ -31,3 +31,13 @@ def test_a_darker_scene_never_looks_brighter(tmp_path):
         centre = img[int(0.35 * h):int(0.65 * h), int(0.25 * w):int(0.55 * w)]  # the terrain, not the sky
         looks.append(float((0.2126 * centre[..., 0] + 0.7152 * centre[..., 1] + 0.0722 * centre[..., 2]).mean()))
     assert looks[0] > looks[1] > looks[2], looks
+
+
+def test_the_local_time_beside_utc_follows_the_timezone_rules():
+    """Summer and winter time from the IANA database (Python's zoneinfo), a fixed offset, none."""
+    from geoillum.pipeline.job_outputs import _local_time
+
+    assert _local_time("2026-06-21T10:00:00Z", "Europe/Zurich") == " (12:00 CEST)"
+    assert _local_time("2026-12-21T10:00:00Z", "Europe/Zurich") == " (11:00 CET)"
+    assert _local_time("2026-12-21T10:00:00Z", "+05:30") == " (15:30 local)"
+    assert _local_time("2026-12-21T10:00:00Z", None) == ""
