@@ -28,15 +28,9 @@ cfg = validate_mapping({
 run_job(cfg, progress=False)
 ds = geoillum.open_stack(out / "night_layer.exr")
 hours = ds["summary.hours_below_0.01lux"]
-cog = out / "night_hours_below_0.01lux.tif"
-a, b, c, d, e, f = (float(v) for v in ds["spatial_ref"].attrs["GeoTransform"].split())
-with rasterio.open(cog, "w", driver="COG", width=hours.shape[1], height=hours.shape[0], count=1, dtype="float32",
-                   crs=ds["spatial_ref"].attrs["crs_wkt"], transform=rasterio.Affine(b, c, a, e, f, d),
-                   nodata=np.nan) as dst:
-    dst.write(np.asarray(hours.values, dtype=np.float32), 1)
-    dst.update_tags(1, units="h", long_name=hours.name)
+cog = out / "night_layer_geotiff" / "night_layer_summary.hours_below_0.01lux.tif"  # the run's COG export
 with rasterio.open(cog) as src:
-    print(f"{cog.name}: {src.width}x{src.height}, {src.crs.to_string()}, units {src.tags(1)['units']}, "
+    print(f"{cog.name}: {src.width}x{src.height}, {src.crs.to_string()}, units {src.units[0]}, "
           f"{float(np.nanmin(src.read(1))):.1f} .. {float(np.nanmax(src.read(1))):.1f} h below 0.01 lux")
 plan_map(hours.values, ds, out / "night_hours_below.png", title="hours below 0.01 lux, night of 2026-12-24",
          units="hours below 0.01 lux [h]", log=False)

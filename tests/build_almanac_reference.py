@@ -18,13 +18,14 @@ Julian dates, NaN-padded (``sun.rise``, ``sun.set``, ``sun.transit``, ``sun.civi
 from __future__ import annotations
 
 import pathlib
-import warnings
+import sys
 
 import numpy as np
 
 N = 1200
 SEED = 20261224
 OUT = pathlib.Path(__file__).resolve().parent / "data" / "almanac_reference.npz"
+sys.path.insert(0, str(OUT.parents[1]))  # (tests/: the DE421 builder's loader)
 JD_1960 = 2436934.5
 JD_2040 = 2466154.5
 KINDS = ("sun.rise", "sun.set", "sun.transit", "sun.civil_begin", "sun.civil_end", "sun.nautical_begin",
@@ -38,15 +39,11 @@ TWILIGHT_STEPS = {(0, 1): "sun.astronomical_begin", (1, 2): "sun.nautical_begin"
 def build(n: int = N, seed: int = SEED) -> dict[str, np.ndarray]:
     import skyfield
     from skyfield import almanac
-    from skyfield.api import Loader, wgs84
+    from skyfield.api import wgs84
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        import skyfield_data
+    from build_de421_reference import load_de421
 
-        load = Loader(skyfield_data.get_skyfield_data_path())
-        eph = load("de421.bsp")
-        ts = load.timescale(builtin=True)
+    eph, ts = load_de421()
     earth, sun, moon = eph["earth"], eph["sun"], eph["moon"]
     rng = np.random.default_rng(seed)
     jd0 = np.floor(rng.uniform(JD_1960, JD_2040, n) - 0.5) + 0.5

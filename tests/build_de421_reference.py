@@ -45,18 +45,24 @@ JD_1950 = 2433282.5  # 1950-01-01 00:00 UT1
 JD_2050 = 2469807.5  # 2050-01-01 00:00 UT1
 
 
-def build(n: int = N, seed: int = SEED) -> dict[str, np.ndarray]:
-    import skyfield
-    from skyfield import almanac
-    from skyfield.api import Loader, wgs84
+def load_de421():
+    """(DE421 ephemeris, timescale) from skyfield-data, offline; the built-in ΔT table."""
+    from skyfield.api import Loader
 
     with warnings.catch_warnings():  # "finals2000A.all has expired": the built-in ΔT is used
         warnings.simplefilter("ignore")
         import skyfield_data
 
         load = Loader(skyfield_data.get_skyfield_data_path())
-        eph = load("de421.bsp")
-        ts = load.timescale(builtin=True)
+        return load("de421.bsp"), load.timescale(builtin=True)
+
+
+def build(n: int = N, seed: int = SEED) -> dict[str, np.ndarray]:
+    import skyfield
+    from skyfield import almanac
+    from skyfield.api import wgs84
+
+    eph, ts = load_de421()
     earth, sun, moon = eph["earth"], eph["sun"], eph["moon"]
 
     rng = np.random.default_rng(seed)

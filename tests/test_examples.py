@@ -42,10 +42,10 @@ def test_night_layer_writes_a_cog_a_gis_opens(tmp_path):
     import rasterio
 
     out = _run("night_layer", tmp_path)
-    cog = tmp_path / "night_hours_below_0.01lux.tif"
+    cog = tmp_path / "night_layer_geotiff" / "night_layer_summary.hours_below_0.01lux.tif"
     with rasterio.open(cog) as src:
-        assert src.driver == "GTiff" and src.crs.to_epsg() == 4326 and src.tags(1)["units"] == "h"
-        assert src.profile.get("tiled") or src.block_shapes[0][0] < src.height  # COG layout: tiled
+        assert src.driver == "GTiff" and src.crs.to_epsg() == 4326 and src.units[0] == "h"
+        assert src.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         hours = src.read(1)
     assert np.nanmax(hours) <= 14.0 and "h below 0.01 lux" in out
 

@@ -12,7 +12,7 @@ import pytest
 
 from geoillum.errors import DEMError
 from geoillum.terrain import geometry
-from test_geometry_rules import A, F, _geographiclib_rows
+from test_geometry_rules import A, F, _geographiclib_rows, count_exact_rows
 
 # -------------------------------------------------------------------------- geodesic row spacing
 
@@ -73,14 +73,7 @@ def test_a_pole_row_or_float32_latitudes_keep_the_few_exact_rows(monkeypatch, la
     the interpolation's nodes, so the ratio stays smooth) and float32 latitudes (converted first,
     so float32 rounding of cos(lat) cannot look like curvature): GEODESIC_FIRST_ROWS rows plus the
     rows at a pole, not every row."""
-    calls = []
-    real = geometry._geodesic_row_spacing_exact
-
-    def counting(lat, *args):
-        calls.append(np.size(lat))
-        return real(lat, *args)
-
-    monkeypatch.setattr(geometry, "_geodesic_row_spacing_exact", counting)
+    calls = count_exact_rows(monkeypatch)
     dlat = -np.sign(lat0) / 1200
     lat = np.round(lat0 + dlat * np.arange(2000), 12).astype(dtype)
     dx, dy = geometry.geodesic_row_spacing_m(lat, 1 / 1200, dlat)

@@ -220,9 +220,9 @@ def test_cell_geometry_dataset_contract(case):
 def test_a_sphere_has_zero_flattening():
     import pyproj
 
-    a, f = geometry._ellipsoid(pyproj.CRS.from_proj4("+proj=longlat +R=6371000 +no_defs"))
+    a, f = geometry.ellipsoid_of(pyproj.CRS.from_proj4("+proj=longlat +R=6371000 +no_defs"))
     assert (a, f) == (6371000.0, 0.0)
-    a, f = geometry._ellipsoid(pyproj.CRS.from_epsg(4326))
+    a, f = geometry.ellipsoid_of(pyproj.CRS.from_epsg(4326))
     assert (a, f) == (6378137.0, pytest.approx(1 / 298.257223563, rel=1e-15))
 
 
@@ -281,6 +281,19 @@ def test_wrap_lon_into_minus_180_to_180_in_float64():
     assert got.dtype == np.float64 and np.array_equal(got, geometry.wrap_lon(l32.astype(np.float64)))
 
 
+def count_exact_rows(monkeypatch) -> list:
+    """Record how many rows each call of GeographicLib's exact row spacing evaluates."""
+    calls = []
+    real = geometry._geodesic_row_spacing_exact
+
+    def counting(lat, *args):
+        calls.append(np.size(lat))
+        return real(lat, *args)
+
+    monkeypatch.setattr(geometry, "_geodesic_row_spacing_exact", counting)
+    return calls
+
+
 @pytest.mark.parametrize("lat0, n, dlat, exact_most", [
     (46.0, 3000, -1.0 / 1200, geometry.GEODESIC_FIRST_ROWS),  # 3″ rows: the first few exact rows do
     (89.9995, 2000, -0.001, geometry.GEODESIC_FIRST_ROWS + 1),  # + the pole row, evaluated exactly
@@ -290,14 +303,7 @@ def test_fine_grids_take_few_exact_rows(monkeypatch, lat0, n, dlat, exact_most):
     """The point of the interpolation is speed: a fine grid evaluates GeographicLib on a few rows
     (and on the rows at a pole), not on each of its thousands; the result is still every row's
     geodesic (the test above)."""
-    calls = []
-    real = geometry._geodesic_row_spacing_exact
-
-    def counting(lat, *args):
-        calls.append(np.size(lat))
-        return real(lat, *args)
-
-    monkeypatch.setattr(geometry, "_geodesic_row_spacing_exact", counting)
+    calls = count_exact_rows(monkeypatch)
     lat = lat0 + dlat * np.arange(n)
     dx, dy = geometry.geodesic_row_spacing_m(lat, abs(dlat), dlat)
     assert sum(calls) <= exact_most, calls

@@ -81,15 +81,12 @@ def test_a_cell_is_lit_when_the_moon_clears_its_horizon(setup):
     first = ch["moon.first_direct_min"]
     rows, cols = np.nonzero(np.isfinite(first) & (first > 0.0))
     t = JD0 + first[rows, cols].astype(np.float64) / 1440.0  # (a float32 Julian date would be 6 h coarse)
-    before = _sees(terrain, scene_pipeline(scene), "moon", t - 0.5 / 1440.0, rows, cols)
-    after = _sees(terrain, scene_pipeline(scene), "moon", t + 0.5 / 1440.0, rows, cols)
-    assert np.mean(~before & after) > 0.99
-
-
-def scene_pipeline(scene):
     from geoillum.pipeline import compile_scene
 
-    return compile_scene(scene)
+    before = _sees(terrain, compile_scene(scene), "moon", t - 0.5 / 1440.0, rows, cols)
+    after = _sees(terrain, compile_scene(scene), "moon", t + 0.5 / 1440.0, rows, cols)
+    assert np.mean(~before & after) > 0.99
+
 
 
 def test_a_run_with_a_summary_writes_the_event_layers(tmp_path):

@@ -24,7 +24,6 @@ import math
 import numpy as np
 import pytest
 
-from geoillum.pipeline import plan as plan_mod
 from geoillum.accuracy.harness import make_dem
 from geoillum.astro.coordinates import refraction_deg
 from geoillum.astro.ephemeris import compute_ephemeris, source_direction
@@ -36,25 +35,7 @@ from geoillum.astro.timescale import julian_date
 
 from test_apparent_altitude import bennett_deg
 from test_ephemeris_de421 import ref  # noqa: F401  (the DE421 reference fixture)
-from test_plan_soundness import STATS, build_case, check_case
-from geoillum.pipeline import compile_scene
-
-def _day_floor(scene, e, clat, clon, half):
-    """The Sky stage's floor of the Sun's sky light on every cell, with ``sun.sky`` planned."""
-    p = compile_scene(scene)
-    ctx = plan_mod.PlanContext(p, e, clat, clon, half, diffuse=["sun.sky"])
-    return p.stage("sky").floor_lux(ctx)
-
-
-def _night_floor(scene):
-    """The stars stage's floor (the light it gives every cell whatever its slope), 0 without one."""
-    st = compile_scene(scene).stage("stars")
-    return st.floor_lux(None) if st is not None else 0.0
-
-
-def _stars_bound(scene):
-    p = compile_scene(scene)
-    return p.stage("stars").bound_lux(p.atmosphere)
+from test_plan_soundness import STATS, _day_floor, _night_floor, _stars_bound, build_case, check_case
 
 
 PARALLAX_RADIUS_KM = 6399.594  #: WGS84 polar radius of curvature a/√(1−e²) [km]

@@ -63,6 +63,7 @@ from geoillum.terrain import cell_geometry
 from geoillum.astro.timescale import julian_date
 from geoillum.pipeline import compile_scene
 
+
 def _day_floor(scene, e, clat, clon, half):
     """The Sky stage's floor of the Sun's sky light on every cell, with ``sun.sky`` planned."""
     p = compile_scene(scene)

@@ -10,7 +10,6 @@ stands 600 m high at 3 km in every direction.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -48,15 +47,11 @@ def test_the_rim_is_the_horizon_in_every_azimuth(valley):
 
 def _skyfield_events(level_sun, level_moon, jd0, days):
     from skyfield import almanac
-    from skyfield.api import Loader, wgs84
+    from skyfield.api import wgs84
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        import skyfield_data
+    from build_de421_reference import load_de421
 
-        load = Loader(skyfield_data.get_skyfield_data_path())
-        eph = load("de421.bsp")
-        ts = load.timescale(builtin=True)
+    eph, ts = load_de421()
     observer = eph["earth"] + wgs84.latlon(LAT, LON)
     t0, t1 = ts.ut1_jd(jd0), ts.ut1_jd(jd0 + days)
     out = {}

@@ -16,7 +16,7 @@ from ..astro.ephemeris import Ephemeris, LocalSky, compute_ephemeris, local_sky,
 from ..errors import InputError, warn
 from ..astro.moon import bright_limb_side
 from . import Atmosphere, as_pipeline
-from ..config.scene import Scene, resolve_scene
+from ..config.scene import resolve_scene
 from ..astro.timescale import datetime64_to_jd, datetime_to_jd, jd_to_datetime64, jd_to_iso, parse_instant
 
 #: the variables of a point result, in output order (the `geoillum point --json` keys)

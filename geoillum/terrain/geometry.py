@@ -34,7 +34,8 @@ GEODESIC_FIRST_ROWS = 5
 GEODESIC_INTERP_TOL = 1e-10
 
 
-def _ellipsoid(crs) -> tuple[float, float]:
+def ellipsoid_of(crs) -> tuple[float, float]:
+    """(semi-major axis [m], flattening) of a CRS's ellipsoid (WGS84 when it names none)."""
     ell = crs.ellipsoid
     if ell is None:
         return WGS84_A_M, WGS84_F
@@ -223,7 +224,7 @@ def cell_geometry(dem: xr.DataArray) -> xr.Dataset:
     x = np.asarray(dem["x"].values, dtype=np.float64)
     y = np.asarray(dem["y"].values, dtype=np.float64)
     ny, nx = len(y), len(x)
-    a_m, f = _ellipsoid(crs)
+    a_m, f = ellipsoid_of(crs)
     coords = {"y": dem["y"], "x": dem["x"]}
     attrs = {"crs_wkt": dem.attrs["crs_wkt"], "geographic": int(crs.is_geographic),
              "x_sign": float(np.sign(a)), "y_sign": float(np.sign(e)),

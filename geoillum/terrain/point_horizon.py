@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import InputError
-from .geometry import curvature_drop_m, radius_of_curvature_m
+from .geometry import curvature_drop_m, ellipsoid_of, radius_of_curvature_m
 
 
 def _bilinear(z, fr, fc):
@@ -64,8 +64,8 @@ def horizon_profile_deg(dem: xr.DataArray, latitude_deg: float, longitude_deg: f
     if not np.isfinite(z0):
         raise InputError(f"the point ({latitude_deg:g}, {longitude_deg:g}) is outside {dem.attrs.get('source')!r} "
                          f"or on nodata; give a place inside the DEM")
-    ell = crs.ellipsoid
-    geod = pyproj.Geod(a=ell.semi_major_metre, rf=ell.inverse_flattening or 0.0) if ell else pyproj.Geod(ellps="WGS84")
+    a_m, flattening = ellipsoid_of(crs)  # (a sphere: flattening 0)
+    geod = pyproj.Geod(a=a_m, f=flattening)
     from .geometry import cell_geometry
 
     g = cell_geometry(dem)
